@@ -1,0 +1,114 @@
+"""Regenerate the bundled problems in ``problems/`` (deterministic).
+
+Usage: ``python scripts/make_problems.py [--out problems]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from planner.arm import Arm
+from planner.pathio import write_json_atomic
+from planner.problem import Goal, Inspection, Problem, problem_to_dict
+from planner.world import World
+
+#: The seed's room: a 20-unit-thick U-shaped wall, outer box [80, 220]^2, room [100, 200]^2,
+#: open at the bottom between ``gap[0]`` and ``gap[1]``.
+ROOM_OUTER, ROOM_INNER = (80.0, 220.0), (100.0, 200.0)
+#: Course-compatible bounds of a 300 x 300 world: [0, 299]^2.
+ROOM_BOUNDS = (0.0, 0.0, 299.0, 299.0)
+ROOM_START = np.array([0.78, -0.78, 0.0, 0.0])
+
+
+def room_wall(gap: tuple[float, float]) -> np.ndarray:
+    """The U-shaped wall as one polygon ring, open at the bottom between ``gap``."""
+    lo, hi = ROOM_OUTER
+    ilo, ihi = ROOM_INNER
+    g0, g1 = gap
+    return np.array([[g0, lo], [lo, lo], [lo, hi], [hi, hi], [hi, lo], [g1, lo], [g1, ilo],
+                     [ihi, ilo], [ihi, ihi], [ilo, ihi], [ilo, ilo], [g0, ilo]])
+
+
+def room_points() -> np.ndarray:
+    """28 points 5 units inside the left, top and right walls, every 10 units."""
+    left = [(105.0, y) for y in range(105, 196, 10)]
+    top = [(x, 195.0) for x in range(115, 196, 10)]
+    right = [(195.0, y) for y in range(185, 104, -10)]
+    return np.array(left + top + right)
+
+
+def room_motion() -> Problem:
+    arm = Arm()
+    goal_q = np.array([0.3, 0.15, 1.0, 1.1])
+    return Problem(name="room_motion", arm=arm,
+                   world=World(ROOM_BOUNDS, (room_wall((130.0, 170.0)),)),
+                   start=ROOM_START.copy(),
+                   goal=Goal(position=arm.end_effector(goal_q), config=goal_q))
+
+
+def room_inspection() -> Problem:
+    return Problem(name="room_inspection", arm=Arm(),
+                   world=World(ROOM_BOUNDS, (room_wall((120.0, 180.0)),)),
+                   start=ROOM_START.copy(), inspection=Inspection(points=room_points()))
+
+
+def box(x0: float, y0: float, w: float, h: float) -> np.ndarray:
+    return np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]])
+
+
+def cluttered_motion() -> Problem:
+    """Course arm at the corner among nine obstacles; goal given as a position only."""
+    obstacles = (
+        box(60, 40, 20, 25), box(120, 20, 15, 40), box(30, 110, 30, 15), box(100, 95, 25, 25),
+        box(170, 70, 30, 20), box(150, 150, 20, 45),
+        np.array([[200, 130], [240, 120], [225, 160]]),
+        np.array([[60, 170], [95, 165], [85, 200], [55, 195]]),
+        box(200, 200, 40, 15),
+    )
+    return Problem(name="cluttered_motion", arm=Arm(),
+                   world=World((0.0, 0.0, 299.0, 299.0), tuple(np.asarray(o, float) for o in obstacles)),
+                   start=np.array([0.05, 0.1, 0.1, 0.1]),
+                   goal=Goal(position=np.array([165.0, 140.0]), tolerance=2.0))
+
+
+def snake_inspection() -> Problem:
+    """A 6-link arm based mid-world inspecting the faces of four boxes and a triangle."""
+    obstacles = (box(40, 40, 40, 40), box(220, 40, 40, 40), box(40, 220, 40, 40),
+                 box(220, 220, 40, 40), np.array([[140.0, 220.0], [160.0, 220.0], [150.0, 250.0]]))
+    pts = []
+    for x0, y0 in ((40, 40), (220, 40), (40, 220), (220, 220)):
+        cx, cy = x0 + 20, y0 + 20
+        # the three points on the face that looks at the base, 5 units off the face
+        fx = x0 + 45 if cx < 150 else x0 - 5
+        fy = y0 + 45 if cy < 150 else y0 - 5
+        pts += [(fx, y0 + 10), (fx, y0 + 30), (x0 + 10, fy), (x0 + 30, fy)]
+    pts += [(150.0, 212.0), (135.0, 235.0), (165.0, 235.0)]
+    arm = Arm(links=(40.0, 35.0, 30.0, 25.0, 20.0, 15.0), base=(150.0, 150.0), fov=math.pi / 3,
+              range=40.0)
+    return Problem(name="snake_inspection", arm=arm,
+                   world=World((0.0, 0.0, 300.0, 300.0), obstacles),
+                   start=np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0]),
+                   inspection=Inspection(points=np.array(pts)))
+
+
+BUILDERS = (room_motion, room_inspection, cluttered_motion, snake_inspection)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "problems")
+    args = parser.parse_args()
+    for build in BUILDERS:
+        problem = build()
+        if not problem.validity.is_valid(problem.start):
+            raise SystemExit(f"{problem.name}: start is invalid: {problem.validity.first_problem(problem.start)}")
+        write_json_atomic(args.out / f"{problem.name}.json", problem_to_dict(problem))
+        print(f"wrote {args.out / (problem.name + '.json')}")
+
+
+if __name__ == "__main__":
+    main()
