@@ -47,8 +47,9 @@ class Arm:
     range
         Camera range (workspace units); ``None`` means unlimited.
     joint_limits
-        Optional ``(lo, hi)`` per joint (radians). ``None`` (the default) means every joint
-        rotates freely and wraps; a pair spanning a full turn also means a free joint.
+        Optional, one entry per joint: ``(lo, hi)`` (radians) for a limited joint, which never
+        wraps, or ``None`` for a free joint, which rotates fully and wraps. A pair spanning a full
+        turn is stored as ``None``; all-free limits are stored as ``None`` as a whole.
     self_occlusion
         Whether the arm's own links (all but the last) block the camera's view.
     """
@@ -58,7 +59,7 @@ class Arm:
     base_angle: float = 0.0
     fov: float = COURSE_FOV
     range: float | None = COURSE_RANGE
-    joint_limits: tuple[tuple[float, float], ...] | None = None
+    joint_limits: tuple[tuple[float, float] | None, ...] | None = None
     self_occlusion: bool = False
 
     def __post_init__(self) -> None:
@@ -74,12 +75,18 @@ class Arm:
         if self.range is not None and not self.range > 0.0:
             raise ValueError(f"range must be positive or None, got {self.range}")
         if self.joint_limits is not None:
-            lims = tuple((float(lo), float(hi)) for lo, hi in self.joint_limits)
-            if len(lims) != len(links):
-                raise ValueError("joint_limits needs one (lo, hi) pair per joint")
-            if not all(lo < hi for lo, hi in lims):
-                raise ValueError(f"every joint limit needs lo < hi, got {lims}")
-            object.__setattr__(self, "joint_limits", lims)
+            if len(self.joint_limits) != len(links):
+                raise ValueError("joint_limits needs one entry ((lo, hi) or None) per joint")
+            lims: list[tuple[float, float] | None] = []
+            for entry in self.joint_limits:
+                if entry is None:
+                    lims.append(None)
+                    continue
+                lo, hi = float(entry[0]), float(entry[1])
+                if not lo < hi:
+                    raise ValueError(f"a joint limit needs lo < hi, got ({lo}, {hi})")
+                lims.append(None if hi - lo >= TWO_PI else (lo, hi))
+            object.__setattr__(self, "joint_limits", tuple(lims) if any(lims) else None)
 
     # ------------------------------------------------------------------ shape facts
     @property
@@ -100,6 +107,27 @@ class Arm:
         ``|d| * R[i]``; this bounds the workspace motion of an interpolated joint move.
         """
         return np.cumsum(np.asarray(self.links)[::-1])[::-1].copy()
+
+    @property
+    def limited(self) -> np.ndarray:
+        """Boolean mask ``(n,)`` of the joints that have limits (and so never wrap)."""
+        if self.joint_limits is None:
+            return np.zeros(self.n_joints, dtype=bool)
+        return np.array([lim is not None for lim in self.joint_limits])
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower joint limits ``(n,)`` (radians); ``-inf`` for free joints."""
+        if self.joint_limits is None:
+            return np.full(self.n_joints, -math.inf)
+        return np.array([-math.inf if lim is None else lim[0] for lim in self.joint_limits])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper joint limits ``(n,)`` (radians); ``inf`` for free joints."""
+        if self.joint_limits is None:
+            return np.full(self.n_joints, math.inf)
+        return np.array([math.inf if lim is None else lim[1] for lim in self.joint_limits])
 
     @property
     def sensor_range(self) -> float:
@@ -124,7 +152,7 @@ class Arm:
         theta = self.base_angle + np.cumsum(q, axis=-1)
         links = np.asarray(self.links)
         steps = np.stack((links * np.cos(theta), links * np.sin(theta)), axis=-1)
-        out = np.empty(q.shape[:-1] + (q.shape[-1] + 1, 2))
+        out = np.empty((*q.shape[:-1], q.shape[-1] + 1, 2))
         out[..., 0, :] = self.base
         np.cumsum(steps, axis=-2, out=out[..., 1:, :])
         out[..., 1:, :] += self.base

@@ -36,6 +36,12 @@ def _fmt_point(p: np.ndarray) -> str:
     return f"({p[0]:.1f}, {p[1]:.1f})"
 
 
+def _short_list(items: list[int], limit: int = 12) -> str:
+    """``[a, b, ...]`` with at most ``limit`` items shown."""
+    shown = ", ".join(str(v) for v in items[:limit])
+    return f"[{shown}{', ...' if len(items) > limit else ''}]"
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     """``planner info PROBLEM``."""
     problem = load_problem(args.problem)
@@ -52,7 +58,8 @@ def cmd_info(args: argparse.Namespace) -> int:
         f"{', self-occlusion' if arm.self_occlusion else ''}",
     ]
     if arm.joint_limits is not None:
-        lines.append("limits    " + ", ".join(f"[{lo:.3f}, {hi:.3f}]" for lo, hi in arm.joint_limits))
+        lines.append("limits    " + ", ".join(
+            "free" if lim is None else f"[{lim[0]:.3f}, {lim[1]:.3f}]" for lim in arm.joint_limits))
     ee = arm.end_effector(problem.start)
     lines.append(f"start     {problem.start.tolist()} valid, end effector {_fmt_point(ee)}")
     if problem.goal is not None:
@@ -70,7 +77,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     if problem.inspection is not None:
         seen = np.nonzero(problem.visibility.seen(problem.start))[0]
         lines.append(f"inspect   {problem.n_points} points, target coverage {problem.inspection.coverage:g}; "
-                     f"the start sees {len(seen)}{' ' + str(seen.tolist()) if len(seen) else ''}")
+                     f"the start sees {len(seen)}{' ' + _short_list(seen.tolist()) if len(seen) else ''}")
     else:
         lines.append("inspect   none")
     print("\n".join(lines))

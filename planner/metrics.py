@@ -38,14 +38,7 @@ def joint_delta(arm: Arm, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
     if arm.joint_limits is None:
         return wrap_angle(d)
-    return np.where(_limited_mask(arm), d, wrap_angle(d))
-
-
-def _limited_mask(arm: Arm) -> np.ndarray:
-    """Boolean mask of joints that have a limit narrower than a full turn."""
-    if arm.joint_limits is None:
-        return np.zeros(arm.n_joints, dtype=bool)
-    return np.array([hi - lo < 2.0 * np.pi - 1e-12 for lo, hi in arm.joint_limits])
+    return np.where(arm.limited, d, wrap_angle(d))
 
 
 def interpolate(arm: Arm, a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
@@ -65,7 +58,7 @@ def normalise(arm: Arm, q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     if arm.joint_limits is None:
         return wrap_angle(q)
-    return np.where(_limited_mask(arm), q, wrap_angle(q))
+    return np.where(arm.limited, q, wrap_angle(q))
 
 
 def joints_distance_from_positions(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:

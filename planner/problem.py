@@ -336,7 +336,7 @@ def _arm(r: _Reader, value: Any) -> Arm:
         limits = []
         for i, entry in enumerate(lim):
             if entry is None:
-                limits.append((-math.pi, math.pi))
+                limits.append(None)
                 continue
             lo, hi = r.vector(entry, f"robot.joint_limits[{i}]", 2)
             if not lo < hi:
@@ -376,7 +376,7 @@ def problem_to_dict(problem: Problem) -> dict[str, Any]:
         "range": arm.range,
     }
     if arm.joint_limits is not None:
-        robot["joint_limits"] = [list(v) for v in arm.joint_limits]
+        robot["joint_limits"] = [None if v is None else list(v) for v in arm.joint_limits]
     if arm.self_occlusion:
         robot["self_occlusion"] = True
     out: dict[str, Any] = {

@@ -42,7 +42,7 @@ def polygons(world: World) -> list[Polygon]:
 def is_valid(arm: Arm, world: World, q: Sequence[float]) -> bool:
     """Reference validity of one configuration (see :mod:`planner.validity` for the rules)."""
     if arm.joint_limits is not None and any(
-        not lo <= v <= hi for v, (lo, hi) in zip(q, arm.joint_limits)
+        lim is not None and not lim[0] <= v <= lim[1] for v, lim in zip(q, arm.joint_limits)
     ):
         return False
     for v in q[1:]:

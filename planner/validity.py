@@ -63,8 +63,7 @@ class ArmValidity:
         self._ex_hi = np.maximum(a, b)
         self.base_blocked = bool(world.in_obstacle(np.asarray(arm.base)))
         if arm.joint_limits is not None:
-            self._lo = np.array([lo for lo, _ in arm.joint_limits])
-            self._hi = np.array([hi for _, hi in arm.joint_limits])
+            self._lo, self._hi = arm.lower, arm.upper
         else:
             self._lo = self._hi = None
 
@@ -171,8 +170,9 @@ class ArmValidity:
         if self.base_blocked:
             return "the base lies in an obstacle"
         if self.arm.joint_limits is not None:
-            for j, (v, (lo, hi)) in enumerate(zip(q, self.arm.joint_limits)):
-                if not lo <= v <= hi:
+            for j, (v, lim) in enumerate(zip(q, self.arm.joint_limits)):
+                if lim is not None and not lim[0] <= v <= lim[1]:
+                    lo, hi = lim
                     return f"joint {j} angle {v:.4g} is outside its limits [{lo:.4g}, {hi:.4g}]"
         for j in range(1, len(q)):
             w = (q[j] + math.pi) % (2.0 * math.pi) - math.pi

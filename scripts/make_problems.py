@@ -12,8 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from planner.arm import Arm
+from planner.motion import MotionOptions
 from planner.pathio import write_json_atomic
 from planner.problem import Goal, Inspection, Problem, problem_to_dict
+from planner.validity import ArmValidity
 from planner.world import World
 
 #: The seed's room: a 20-unit-thick U-shaped wall, outer box [80, 220]^2, room [100, 200]^2,
@@ -95,7 +97,51 @@ def snake_inspection() -> Problem:
                    inspection=Inspection(points=np.array(pts)))
 
 
-BUILDERS = (room_motion, room_inspection, cluttered_motion, snake_inspection)
+#: IRIS-like scene (Fu, Kuntz, Salzman, Alterovitz's planar benchmark, rebuilt the way it is built).
+IRIS_SIZE = 2.0
+IRIS_LINKS = (0.2, 0.1, 0.2, 0.3, 0.1)
+IRIS_BASE = (1.0, 0.0)
+IRIS_N_BOXES = 10
+IRIS_MAX_SIDE = 0.3
+IRIS_POINT_SPACING = 0.02
+IRIS_SEED = 2024
+IRIS_START = np.array([math.pi / 2, 0.0, 0.0, 0.0, 0.0])
+#: Motion-check resolution for the 2 x 2 world (workspace units).
+IRIS_RESOLUTION = 0.05
+
+
+def iris_like() -> Problem:
+    """5-link arm on the bottom edge of [0, 2]^2, ten random boxes, 400 boundary points.
+
+    Boxes that would make the start configuration invalid are redrawn (seeded).
+    """
+    rng = np.random.default_rng(IRIS_SEED)
+    arm = Arm(links=IRIS_LINKS, base=IRIS_BASE, fov=math.pi / 2, range=None,
+              joint_limits=((0.0, math.pi), None, None, None, None), self_occlusion=True)
+    bounds = (0.0, 0.0, IRIS_SIZE, IRIS_SIZE)
+    boxes: list[np.ndarray] = []
+    while len(boxes) < IRIS_N_BOXES:
+        w, h = rng.uniform(0.0, IRIS_MAX_SIDE, size=2)
+        x0 = rng.uniform(0.0, IRIS_SIZE - w)
+        y0 = rng.uniform(0.0, IRIS_SIZE - h)
+        candidate = box(x0, y0, w, h)
+        trial = World(bounds, (*boxes, candidate))
+        if ArmValidity(arm, trial).is_valid(IRIS_START):
+            boxes.append(candidate)
+    k = np.arange(100) * IRIS_POINT_SPACING
+    side = IRIS_SIZE
+    pts = np.concatenate([
+        np.stack([k, np.zeros_like(k)], axis=1),             # bottom, left to right
+        np.stack([np.full_like(k, side), k], axis=1),         # right, bottom to top
+        np.stack([side - k, np.full_like(k, side)], axis=1),  # top, right to left
+        np.stack([np.zeros_like(k), side - k], axis=1),       # left, top to bottom
+    ])
+    return Problem(name="iris_like", arm=arm, world=World(bounds, tuple(boxes)),
+                   start=IRIS_START.copy(), inspection=Inspection(points=pts),
+                   motion_options=MotionOptions(resolution=IRIS_RESOLUTION))
+
+
+BUILDERS = (room_motion, room_inspection, cluttered_motion, snake_inspection, iris_like)
 
 
 def main() -> None:
