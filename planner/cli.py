@@ -105,6 +105,211 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK if report.valid else EXIT_INVALID
 
 
+#: ``planner plan`` flags and the planner option each sets (OMPL planners call the step "range").
+_PLAN_FLAGS = {"time_limit": "max_time_s", "max_iterations": "max_iterations", "extend": "extend",
+               "step": "step", "goal_bias": "goal_bias", "metric": "metric", "goal_mode": "goal_mode"}
+
+
+def _same_file(a: str, b: str) -> bool:
+    """Whether two paths name the same file (also when neither exists yet)."""
+    from pathlib import Path
+
+    pa, pb = Path(a), Path(b)
+    if pa.exists() and pb.exists():
+        return pa.samefile(pb)
+    return pa.resolve() == pb.resolve()
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``planner plan PROBLEM``: plan a motion, print one line, write the path file and pictures."""
+    from planner.metrics import Metric
+    from planner.pathio import path_file_data, write_json_atomic
+    from planner.planners import PlannerKind, make_options, option_names, run_planner
+    from planner.rrt import Extension
+    from planner.space import GoalMode
+
+    kind = PlannerKind(args.planner)
+    for flag, out in (("-o", args.output), ("--plot", args.plot), ("--gif", args.gif)):
+        if out is not None and _same_file(out, args.problem):
+            raise InputError(out, flag, "refusing to overwrite the problem file")
+    if args.seed < 0:
+        raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
+    problem = load_problem(args.problem)
+    if problem.goal is None:
+        raise InputError(problem.source, "goal", "the problem has no motion goal to plan for")
+    enums = {"extend": Extension, "metric": Metric, "goal_mode": GoalMode}
+    accepted = option_names(kind)
+    options = {}
+    for attr, key in _PLAN_FLAGS.items():
+        value = getattr(args, attr)
+        if value is None:
+            continue
+        if kind.is_ompl and key == "step":
+            key = "range"
+        flag = "--" + attr.replace("_", "-")
+        if key not in accepted:
+            raise InputError("command line", flag, f"does not apply to planner {kind.value}")
+        options[key] = enums[key](value) if key in enums else value
+    try:
+        make_options(kind, options)
+    except ValueError as exc:
+        raise InputError("command line", "", str(exc)) from None
+    result = run_planner(problem, kind, options, args.seed)
+    parts = [f"{kind.value}: {result.status.value} in {result.time_s:.3f} s",
+             f"{result.iterations} iterations", f"{result.tree_size} vertices"]
+    if len(result.path):
+        parts += [f"{len(result.path)} waypoints", f"cost {result.cost:.1f} (joints)"]
+    else:
+        parts.append(result.reason)
+    if args.output is not None:
+        write_json_atomic(args.output, path_file_data(result, args.seed))
+        parts.append(f"-> {args.output}")
+    print(", ".join(parts))
+    if args.plot is not None or args.gif is not None:
+        from planner import viz
+
+        if args.plot is not None:
+            viz.save_plan_png(problem, result, args.plot)
+        if args.gif is not None:
+            if len(result.path):
+                viz.save_animation(problem, result.path, args.gif)
+            else:
+                log.warning("no path found: no animation written to %s", args.gif)
+    return EXIT_OK if result.solved else EXIT_INVALID
+
+
+def _add_plan_parser(sub: argparse._SubParsersAction) -> None:
+    from planner.metrics import Metric
+    from planner.planners import DEFAULT_MOTION_PLANNER, PlannerKind
+    from planner.rrt import Extension
+    from planner.space import GoalMode
+
+    p = sub.add_parser("plan", help="plan a motion to the goal of a problem",
+                       description="Plan a motion to the problem's goal and print a one-line summary. "
+                       "Exit 0 when solved, 1 when not, 2 on bad input.")
+    p.add_argument("problem", help="problem file (native or course JSON)")
+    p.add_argument("--planner", choices=[k.value for k in PlannerKind], default=DEFAULT_MOTION_PLANNER.value,
+                   help=f"planner (default {DEFAULT_MOTION_PLANNER.value})")
+    p.add_argument("--extend", choices=[e.value for e in Extension],
+                   help="rrt extension: e1 all the way to the sample, e2 at most --step (default e2)")
+    p.add_argument("--step", type=float, metavar="RAD",
+                   help="largest extension step, radians (cspace norm of the joint difference; for "
+                   "ompl:* planners OMPL's range, the sum of absolute joint differences)")
+    p.add_argument("--goal-bias", type=float, metavar="P", help="probability of sampling the goal (rrt, ompl)")
+    p.add_argument("--metric", choices=[m.value for m in Metric], help="nearest-vertex metric (default joints)")
+    p.add_argument("--goal-mode", choices=[g.value for g in GoalMode],
+                   help="position: end effector within tolerance (default); config: the goal configuration")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0); the same seed gives the same path")
+    p.add_argument("--time-limit", type=float, metavar="S", help="planning time budget, seconds (default 10)")
+    p.add_argument("--max-iterations", type=int, metavar="N", help="planning iteration budget")
+    p.add_argument("-o", "--output", metavar="PATH.json", help="write the path file here (atomically)")
+    p.add_argument("--plot", metavar="PNG", help="write a picture of the world, tree(s) and path")
+    p.add_argument("--gif", metavar="GIF", help="write an animation of the motion (.gif, or .mp4 with ffmpeg)")
+    p.set_defaults(func=cmd_plan)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``planner bench PROBLEM... [--planner K ...] [grid axes] --seeds N --out DIR``."""
+    from planner import experiments as ex
+    from planner.planners import DEFAULT_MOTION_PLANNER, make_options
+    from planner.progress import ProgressBar
+
+    where = "command line"
+    problems = [load_problem(f) for f in args.problems]
+    names: dict[str, str] = {}
+    for f, prob in zip(args.problems, problems):
+        if prob.name in names:
+            raise InputError(f, "name", f"another problem file ({names[prob.name]}) has the same "
+                             f"name {prob.name!r}; outputs are named after it")
+        names[prob.name] = f
+    for flag, value in (("--seeds", args.seeds), ("--workers", args.workers)):
+        if value is not None and value < 1:
+            raise InputError(where, flag, f"must be >= 1, got {value}")
+    kinds = list(dict.fromkeys(args.planners or [DEFAULT_MOTION_PLANNER.value]))
+    axes: dict[str, list] = {}
+    for name in ("extend", "step", "goal_bias", "coverage"):
+        if getattr(args, name):
+            axes[name] = list(dict.fromkeys(getattr(args, name)))
+    for text in args.option or []:
+        try:
+            name, values = ex.parse_option_axis(text)
+        except ValueError as exc:
+            raise InputError(where, "--option", str(exc)) from None
+        axes[name] = values
+    unused = ex.unused_axes(kinds, axes)
+    if unused:
+        raise InputError(where, unused[0], f"no planner among {', '.join(kinds)} has this option")
+    budget: dict[str, float | int] = {"max_time_s": args.time_limit}
+    if args.max_iterations is not None:
+        budget["max_iterations"] = args.max_iterations
+    settings = ex.make_grid(kinds, axes)
+    for setting in settings:
+        try:
+            make_options(setting.planner, setting.options_with(budget))
+        except ValueError as exc:
+            raise InputError(where, setting.label, str(exc)) from None
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    specs = ex.make_specs(args.problems, settings, seeds, budget)
+    workers = min(args.workers or ex.default_workers(), len(specs))
+    print(f"bench: {len(problems)} problem(s) x {len(settings)} setting(s) x {len(seeds)} seed(s) "
+          f"= {len(specs)} runs on {workers} worker(s)", file=sys.stderr)
+    with ProgressBar(len(specs), "bench") as bar:
+        records = ex.run_experiments(specs, workers=workers, progress=bar)
+    written = ex.write_outputs(args.out, records, plots=not args.no_plots)
+    print(ex.summary_table(ex.summarise(records)), end="")
+    disagree = sum(not r["agrees"] for r in records)
+    if disagree:
+        log.warning("%d run(s) where the planner's status differs from the checker's verdict "
+                    "(field 'agrees' in %s)", disagree, ex.RUNS_FILE)
+    print(f"wrote {len(written)} files to {args.out}")
+    return EXIT_OK
+
+
+def _add_bench_parser(sub: argparse._SubParsersAction) -> None:
+    from planner.planners import DEFAULT_MOTION_PLANNER, PlannerKind
+    from planner.rrt import Extension
+
+    p = sub.add_parser(
+        "bench", help="run seeds x planner settings in parallel; write records, summaries, plots",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run every PROBLEM x setting x seed in worker processes; every run's path is\n"
+        "re-checked as by 'planner check' (success, validity and cost come from the checker).\n\n"
+        "A setting is a planner plus option values. The settings form a grid: every --planner\n"
+        "with every combination of the values of the option axes it has (--extend, --step,\n"
+        "--goal-bias, --coverage, --option). An axis a planner lacks is not varied for it:\n"
+        "  planner bench P.json --planner rrt-connect --planner rrt --extend e1 e2 \\\n"
+        "      --goal-bias 0.05 0.2 --seeds 20 --time-limit 10 --out results/\n"
+        "gives 5 settings (rrt-connect once, rrt 2 x 2) x 20 seeds. --time-limit and\n"
+        "--max-iterations apply to every setting.\n\n"
+        "DIR receives runs.jsonl (one JSON record per run), <problem>_<setting>_summary.txt per\n"
+        "setting (success rate, mean +- sd and median of time and cost), summary.txt (all\n"
+        "settings in one table) and per problem <problem>_success_vs_time.png,\n"
+        "<problem>_cost_vs_time.png and <problem>_time_vs_cost.png. Other files are left alone.")
+    p.add_argument("problems", nargs="+", metavar="PROBLEM", help="problem files (native or course JSON)")
+    p.add_argument("--planner", action="append", dest="planners", metavar="KIND",
+                   choices=[k.value for k in PlannerKind],
+                   help=f"planner to run, repeat for several (default {DEFAULT_MOTION_PLANNER.value}); "
+                   "one of: " + ", ".join(k.value for k in PlannerKind))
+    p.add_argument("--extend", nargs="+", choices=[e.value for e in Extension],
+                   help="extension modes to try (rrt)")
+    p.add_argument("--step", nargs="+", type=float, metavar="RAD",
+                   help="step sizes to try, radians (rrt, rrt-connect; ompl:* use --option range=...)")
+    p.add_argument("--goal-bias", nargs="+", type=float, metavar="P", help="goal biases to try")
+    p.add_argument("--coverage", nargs="+", type=float, metavar="C",
+                   help="target coverages to try (inspection planners)")
+    p.add_argument("--option", action="append", metavar="NAME=V1[,V2...]",
+                   help="any other option axis, e.g. --option metric=joints,cspace (repeatable)")
+    p.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds per setting (default 20)")
+    p.add_argument("--first-seed", type=int, default=0, metavar="S", help="first seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=10.0, metavar="S",
+                   help="time budget per run, seconds (default 10)")
+    p.add_argument("--max-iterations", type=int, metavar="N", help="iteration budget per run")
+    p.add_argument("--workers", type=int, metavar="W", help="worker processes (default: all cores)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if needed)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(func=cmd_bench)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``planner`` command."""
     parser = _Parser(prog="planner", description="Motion and inspection planning for planar arms.")
@@ -120,6 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", help="path file (JSON, .npy or course text)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_check)
+
+    _add_plan_parser(sub)
+    _add_bench_parser(sub)
     return parser
 
 

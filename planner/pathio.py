@@ -15,12 +15,20 @@ import json
 import math
 import os
 import tempfile
+from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.errors import InputError
+
+if TYPE_CHECKING:
+    from planner.result import PlanResult
+
+#: Path-file fields holding wall-clock measurements: the only ones that differ between two
+#: runs with the same seed.
+TIMING_FIELDS = ("time_s",)
 
 
 def read_path(path: str | Path, n_joints: int) -> np.ndarray:
@@ -40,7 +48,7 @@ def read_path(path: str | Path, n_joints: int) -> np.ndarray:
             raise InputError(src, "", f"cannot read .npy array ({exc})") from None
         return _check(src, "", np.asarray(arr, dtype=float) if arr.dtype.kind in "fiu" else arr, n_joints)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(src, "", f"cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
     stripped = text.lstrip()
@@ -117,3 +125,47 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays, tuples and Enums made plain JSON; non-finite
+    floats become ``None`` (JSON has no infinity)."""
+    if isinstance(value, Enum):
+        return json_ready(value.value)
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        return json_ready(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def path_file_data(result: PlanResult, seed: int | None = None) -> dict[str, Any]:
+    """The path-file JSON object of a planning result.
+
+    Fields: ``configs``, ``cost`` (joints metric; ``null`` without a path), ``coverage``,
+    ``seen``, ``status``, ``time_s``, ``seed``, ``planner`` (``name`` plus every option),
+    ``iterations``, ``tree_size``, ``reason`` and, when the planner reports any, ``extra``.
+    Two runs with the same seed give the same object except :data:`TIMING_FIELDS`.
+    """
+    data: dict[str, Any] = {
+        "configs": np.asarray(result.path, dtype=float).tolist(),
+        "cost": result.cost,
+        "coverage": result.coverage,
+        "seen": [int(i) for i in result.seen],
+        "status": result.status.value,
+        "time_s": result.time_s,
+        "seed": seed,
+        "planner": {"name": result.planner, **result.options},
+        "iterations": result.iterations,
+        "tree_size": result.tree_size,
+        "reason": result.reason,
+    }
+    if result.extra:
+        data["extra"] = result.extra
+    return json_ready(data)

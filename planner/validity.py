@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from planner.arm import Arm, wrap_angle
-from planner.geometry import point_segment_dist2, segment_segment_dist, segments_intersect
+from planner.geometry import segment_segment_dist, segments_intersect
 from planner.world import World
 
 #: Two adjacent links fold onto each other when their relative angle is within this of +-pi
@@ -31,9 +31,17 @@ FOLD_TOLERANCE = 1e-9
 #: Batches are processed in chunks of this many configurations to stay in cache.
 CHUNK = 2048
 
+#: Obstacle edges per broad-phase group (consecutive edges of one ring).
+EDGE_GROUP = 4
+
 
 class ArmValidity:
     """Validity and clearance of configurations of ``arm`` in ``world``.
+
+    Obstacle edges are tested in groups of :data:`EDGE_GROUP` consecutive edges of one ring: a
+    link is compared exactly only with the edges of the groups whose bounding box meets its own
+    (a broad phase that changes no answer, since touching segments have touching boxes). Arrays
+    keep their long axis (configurations, links) last, so numpy's inner loops stay long.
 
     Parameters
     ----------
@@ -48,19 +56,25 @@ class ArmValidity:
         pairs = [(i, j) for i in range(n) for j in range(i + 2, n)]
         self._pair_i = np.array([p[0] for p in pairs], dtype=int)
         self._pair_j = np.array([p[1] for p in pairs], dtype=int)
-        a, b = world.edge_a, world.edge_b
-        self._ax, self._ay = a[:, 0].copy(), a[:, 1].copy()
-        self._dx, self._dy = (b - a)[:, 0].copy(), (b - a)[:, 1].copy()
-        self._k = self._dx * self._ay - self._dy * self._ax
-        # index of the edge starting where edge e ends (rings are stored consecutively)
-        nxt = np.arange(world.n_edges) + 1
+        groups: list[list[int]] = []
         start = 0
         for ring in world.obstacles:
-            nxt[start + len(ring) - 1] = start
-            start += len(ring)
-        self._next = nxt
-        self._ex_lo = np.minimum(a, b)
-        self._ex_hi = np.maximum(a, b)
+            k = len(ring)
+            for s in range(0, k, EDGE_GROUP):
+                idx = list(range(start + s, start + min(s + EDGE_GROUP, k)))
+                groups.append(idx + [idx[-1]] * (EDGE_GROUP - len(idx)))  # a repeated edge is harmless
+            start += k
+        slots = np.array(groups, dtype=int).reshape(-1, EDGE_GROUP).T  # (EDGE_GROUP, G)
+        slot_a, slot_b = world.edge_a[slots], world.edge_b[slots]  # (EDGE_GROUP, G, 2)
+        #: Per group slot: edge start, end, direction and inverse squared length, ``(EDGE_GROUP, G)``.
+        self._sax, self._say = slot_a[..., 0].copy(), slot_a[..., 1].copy()
+        self._sbx, self._sby = slot_b[..., 0].copy(), slot_b[..., 1].copy()
+        self._sdx, self._sdy = self._sbx - self._sax, self._sby - self._say
+        self._sinv = _inverse(self._sdx * self._sdx + self._sdy * self._sdy)
+        ends = np.concatenate((slot_a, slot_b))
+        #: Group bounding boxes, each coordinate ``(G, 1)`` to broadcast against links.
+        self._glo_x, self._glo_y = ends[..., 0].min(axis=0)[:, None], ends[..., 1].min(axis=0)[:, None]
+        self._ghi_x, self._ghi_y = ends[..., 0].max(axis=0)[:, None], ends[..., 1].max(axis=0)[:, None]
         self.base_blocked = bool(world.in_obstacle(np.asarray(arm.base)))
         if arm.joint_limits is not None:
             self._lo, self._hi = arm.lower, arm.upper
@@ -93,18 +107,21 @@ class ArmValidity:
         """
         q = np.asarray(q, dtype=float)
         valid = np.empty(len(q), dtype=bool)
-        clear = np.empty(len(q))
+        clear = np.zeros(len(q))
         for s in range(0, len(q), CHUNK):
             qc = q[s : s + CHUNK]
             pts = self.arm.joint_positions(qc)
             v = self._valid_chunk(qc, pts)
             valid[s : s + CHUNK] = v
-            c = self._clearance_chunk(pts)
-            clear[s : s + CHUNK] = np.where(v, c, 0.0)
+            idx = np.nonzero(v)[0]
+            if len(idx):
+                clear[s + idx] = self._clearance_chunk(pts[idx])
         return valid, clear
 
     # ------------------------------------------------------------------ internals
     def _valid_chunk(self, q: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Validity of ``q`` with joint positions ``pts``; each costlier test only runs on the
+        configurations that passed the cheaper ones."""
         if self.base_blocked:
             return np.zeros(len(q), dtype=bool)
         ok = self.world.in_bounds(pts).all(axis=1)
@@ -112,51 +129,81 @@ class ArmValidity:
             ok &= ((q >= self._lo) & (q <= self._hi)).all(axis=1)
         if q.shape[1] > 1:
             ok &= ~(np.abs(np.abs(wrap_angle(q[:, 1:])) - math.pi) <= FOLD_TOLERANCE).any(axis=1)
-        if len(self._pair_i):
-            hit = segments_intersect(
-                pts[:, self._pair_i], pts[:, self._pair_i + 1], pts[:, self._pair_j], pts[:, self._pair_j + 1]
-            )
-            ok &= ~hit.any(axis=1)
-        if self.world.n_edges:
-            ok &= ~self._links_hit_obstacles(pts)
+        idx = np.nonzero(ok)[0]
+        if len(idx) and len(self._pair_i):
+            hit = segments_intersect(*self._link_pairs(pts[idx])).any(axis=0)
+            ok[idx[hit]] = False
+            idx = idx[~hit]
+        if len(idx) and self.world.n_edges:
+            ok[idx[self._links_hit_obstacles(pts[idx])]] = False
         return ok
+
+    def _link_pairs(self, pts: np.ndarray) -> tuple[np.ndarray, ...]:
+        """End points of the non-adjacent link pairs of arms ``(B, n + 1, 2)``: ``(P, B, 2)`` each."""
+        t = pts.transpose(1, 0, 2)
+        return t[self._pair_i], t[self._pair_i + 1], t[self._pair_j], t[self._pair_j + 1]
+
+    def _near_groups(self, pts: np.ndarray, margin2: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """Links and edge groups whose boxes are closer than ``sqrt(margin2)`` (``(B,)``), or
+        touch when ``margin2`` is None.
+
+        Returns the link start and end points ``(M, 2)``, the group indices ``(M,)`` and the
+        configuration indices ``(M,)`` of the ``M`` near pairs.
+        """
+        n = pts.shape[1] - 1
+        p0 = pts[:, :-1].reshape(-1, 2)
+        p1 = pts[:, 1:].reshape(-1, 2)
+        lo_x, hi_x = np.minimum(p0[:, 0], p1[:, 0]), np.maximum(p0[:, 0], p1[:, 0])
+        lo_y, hi_y = np.minimum(p0[:, 1], p1[:, 1]), np.maximum(p0[:, 1], p1[:, 1])
+        if margin2 is None:
+            near = ((lo_x <= self._ghi_x) & (hi_x >= self._glo_x)
+                    & (lo_y <= self._ghi_y) & (hi_y >= self._glo_y))  # (G, B * n)
+        else:
+            gx = np.maximum(np.maximum(self._glo_x - hi_x, lo_x - self._ghi_x), 0.0)
+            gy = np.maximum(np.maximum(self._glo_y - hi_y, lo_y - self._ghi_y), 0.0)
+            near = gx * gx + gy * gy < np.repeat(margin2, n)
+        gi, link = np.nonzero(near)
+        return p0[link], p1[link], gi, link // n
 
     def _links_hit_obstacles(self, pts: np.ndarray) -> np.ndarray:
         """Whether any link of each arm ``(B, n + 1, 2)`` touches any obstacle edge."""
-        px, py = pts[..., 0], pts[..., 1]
-        # side of every joint relative to every edge line: (B, n + 1, E)
-        side = py[..., None] * self._dx - px[..., None] * self._dy - self._k
-        d1, d2 = side[:, :-1], side[:, 1:]
-        lx, ly = px[:, 1:] - px[:, :-1], py[:, 1:] - py[:, :-1]
-        c = lx * py[:, :-1] - ly * px[:, :-1]
-        # side of every edge start vertex relative to every link line: (B, n, E)
-        o_a = lx[..., None] * self._ay - ly[..., None] * self._ax - c[..., None]
-        o_b = o_a[..., self._next]
-        hit = (d1 * d2 <= 0.0) & (o_a * o_b <= 0.0)
-        if hit.any():
-            # collinear link and edge: they meet only if their boxes overlap
-            bi, li, ei = np.nonzero(hit & (d1 == 0.0) & (d2 == 0.0))
-            if len(bi):
-                p0, p1 = pts[bi, li], pts[bi, li + 1]
-                lo, hi = np.minimum(p0, p1), np.maximum(p0, p1)
-                apart = ((lo > self._ex_hi[ei]) | (hi < self._ex_lo[ei])).any(axis=1)
-                hit[bi[apart], li[apart], ei[apart]] = False
-        return hit.any(axis=(1, 2))
+        p0, p1, gi, owner = self._near_groups(pts, None)
+        out = np.zeros(len(pts), dtype=bool)
+        if len(gi):
+            x0, y0, x1, y1 = p0[:, 0].copy(), p0[:, 1].copy(), p1[:, 0].copy(), p1[:, 1].copy()
+            hit = np.zeros(len(gi), dtype=bool)
+            for k in range(EDGE_GROUP):
+                hit |= _hits(x0, y0, x1, y1, self._sax[k, gi], self._say[k, gi],
+                             self._sbx[k, gi], self._sby[k, gi])
+            out[owner[hit]] = True
+        return out
 
     def _clearance_chunk(self, pts: np.ndarray) -> np.ndarray:
+        """Clearance (see :meth:`check`) of VALID arms ``(B, n + 1, 2)``."""
         xmin, ymin, xmax, ymax = self.world.bounds
         x, y = pts[:, 1:, 0], pts[:, 1:, 1]  # the base never moves
         clear = np.minimum(np.minimum(x - xmin, xmax - x), np.minimum(y - ymin, ymax - y)).min(axis=1)
-        if self.world.n_edges:
-            a, b = self.world.edge_a, self.world.edge_b
-            joint_edge = point_segment_dist2(pts[:, :, None, :], a, b).min(axis=(1, 2))
-            vert_link = point_segment_dist2(a, pts[:, :-1, None, :], pts[:, 1:, None, :]).min(axis=(1, 2))
-            clear = np.minimum(clear, np.sqrt(np.minimum(joint_edge, vert_link)))
         if len(self._pair_i):
-            dist = segment_segment_dist(
-                pts[:, self._pair_i], pts[:, self._pair_i + 1], pts[:, self._pair_j], pts[:, self._pair_j + 1]
-            )
-            clear = np.minimum(clear, 0.5 * dist.min(axis=1))
+            clear = np.minimum(clear, 0.5 * segment_segment_dist(*self._link_pairs(pts)).min(axis=0))
+        if self.world.n_edges:
+            # only groups closer to a link than the clearance so far can lower it
+            p0, p1, gi, owner = self._near_groups(pts, clear * clear)
+            if len(gi):
+                x0, y0, x1, y1 = p0[:, 0].copy(), p0[:, 1].copy(), p1[:, 0].copy(), p1[:, 1].copy()
+                lx, ly = x1 - x0, y1 - y0
+                linv = _inverse(lx * lx + ly * ly)
+                d2 = np.full(len(gi), np.inf)
+                for k in range(EDGE_GROUP):
+                    ax, ay, dx, dy = self._sax[k, gi], self._say[k, gi], self._sdx[k, gi], self._sdy[k, gi]
+                    inv, bx, by = self._sinv[k, gi], self._sbx[k, gi], self._sby[k, gi]
+                    # valid arms do not touch obstacles: the closest points include an end point
+                    d2 = np.minimum(d2, _point_seg_d2(x0, y0, ax, ay, dx, dy, inv))
+                    d2 = np.minimum(d2, _point_seg_d2(x1, y1, ax, ay, dx, dy, inv))
+                    d2 = np.minimum(d2, _point_seg_d2(ax, ay, x0, y0, lx, ly, linv))
+                    d2 = np.minimum(d2, _point_seg_d2(bx, by, x0, y0, lx, ly, linv))
+                nearest = np.full(len(pts), np.inf)
+                np.minimum.at(nearest, owner, d2)
+                clear = np.minimum(clear, np.sqrt(nearest))
         return clear
 
     # ------------------------------------------------------------------ one state
@@ -224,3 +271,33 @@ def _seg_hit(p1: tuple[float, float], p2: tuple[float, float],
     d3 = _orient(p1[0], p1[1], p2[0], p2[1], q1[0], q1[1])
     d4 = _orient(p1[0], p1[1], p2[0], p2[1], q2[0], q2[1])
     return d3 * d4 <= 0.0
+
+
+# ---------------------------------------------------------------------- 1-D array kernels
+# The batch tests above gather candidate pairs into contiguous 1-D coordinate arrays and use
+# these kernels, the same rules as :mod:`planner.geometry` without its broadcasting overhead.
+def _inverse(v: np.ndarray) -> np.ndarray:
+    """``1 / v`` where ``v > 0``, else 0 (for squared lengths of possibly degenerate segments)."""
+    return np.divide(1.0, v, out=np.zeros_like(v), where=v > 0.0)
+
+
+def _point_seg_d2(px: np.ndarray, py: np.ndarray, ax: np.ndarray, ay: np.ndarray, dx: np.ndarray,
+                  dy: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """Squared distance from points ``p`` to segments ``a -> a + d`` (``inv = 1 / |d|^2``)."""
+    wx, wy = px - ax, py - ay
+    t = np.minimum(np.maximum((wx * dx + wy * dy) * inv, 0.0), 1.0)
+    ex, ey = wx - t * dx, wy - t * dy
+    return ex * ex + ey * ey
+
+
+def _hits(x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, ax: np.ndarray,
+          ay: np.ndarray, bx: np.ndarray, by: np.ndarray) -> np.ndarray:
+    """Whether closed segments ``(x0, y0)-(x1, y1)`` and ``a-b`` meet (as :func:`segments_intersect`)."""
+    rx, ry, sx, sy = x1 - x0, y1 - y0, bx - ax, by - ay
+    d1 = sx * (y0 - ay) - sy * (x0 - ax)
+    d2 = sx * (y1 - ay) - sy * (x1 - ax)
+    d3 = rx * (ay - y0) - ry * (ax - x0)
+    d4 = rx * (by - y0) - ry * (bx - x0)
+    return ((d1 * d2 <= 0.0) & (d3 * d4 <= 0.0)
+            & (np.minimum(x0, x1) <= np.maximum(ax, bx)) & (np.minimum(ax, bx) <= np.maximum(x0, x1))
+            & (np.minimum(y0, y1) <= np.maximum(ay, by)) & (np.minimum(ay, by) <= np.maximum(y0, y1)))
