@@ -454,13 +454,17 @@ def summary_table(summaries: Sequence[Summary]) -> str:
             "mean cost")
     rows = [head]
     for s in summaries:
-        rows.append((s.problem, s.setting, f"{s.successes}/{s.runs}", f"{s.time.median:.3f}",
-                     f"{s.time.mean:.3f}", f"{s.cost.median:.1f}", f"{s.cost.mean:.1f}"))
+        rows.append((s.problem, s.setting, f"{s.successes}/{s.runs}", _num(s.time.median, 3),
+                     _num(s.time.mean, 3), _num(s.cost.median, 1), _num(s.cost.mean, 1)))
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
              for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines) + "\n"
+
+
+def _num(value: float, digits: int) -> str:
+    return "-" if math.isnan(value) else f"{value:.{digits}f}"
 
 
 def time_grid(records: Sequence[Mapping[str, Any]], points: int = CURVE_POINTS) -> np.ndarray:

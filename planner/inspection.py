@@ -29,7 +29,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from collections import deque
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
@@ -155,9 +156,38 @@ class InspectionOptions:
             raise ValueError(f"stall_reset_iterations must be >= 1 or None, got {self.stall_reset_iterations}")
 
 
-#: Viewpoint-solver options used by the planner when none are given: fewer starts and a short
-#: time budget per call, since a failed target is simply retried later.
-PLANNING_VIEWPOINT = ViewpointOptions(max_starts=3, max_time_s=0.25)
+#: Viewpoint-solver options used by the planner when none are given: few starts per call, since
+#: a failed target is simply retried later. The time cap is a safety net far above a normal
+#: solve, so results depend on the seed only, not on the machine's speed.
+PLANNING_VIEWPOINT = ViewpointOptions(max_starts=3, max_time_s=5.0)
+
+
+class GoalBias:
+    """The goal-bias probability: fixed, or the seed's dynamic rule.
+
+    Dynamic: ``p = bias_weight * (successful extensions / extensions)`` over the last
+    ``bias_window`` extensions, clipped to ``[min_goal_bias, max_goal_bias]``; until the first
+    extension it is ``goal_bias``.
+    """
+
+    def __init__(self, options: InspectionOptions) -> None:
+        self.options = options
+        self.value = options.goal_bias
+        self._window: deque[bool] = deque(maxlen=options.bias_window)
+        self._successes = 0
+
+    def update(self, success: bool) -> float:
+        """Record one extension's outcome; returns the new probability."""
+        o = self.options
+        if not o.dynamic_goal_bias:
+            return self.value
+        if len(self._window) == self._window.maxlen:
+            self._successes -= self._window[0]
+        self._window.append(success)
+        self._successes += success
+        rate = self._successes / len(self._window)
+        self.value = min(o.max_goal_bias, max(o.min_goal_bias, o.bias_weight * rate))
+        return self.value
 
 
 def bits_of(seen_row: np.ndarray) -> int:
@@ -224,9 +254,7 @@ class _InspectionTree:
         if k == 0:
             return 0
         q = self.tree.configs[v]
-        kx, ky = self.tree.keys(q[None])
-        d = self.tree.distances_from(v, self.tree._kx[:n], self.tree._ky[:n])
-        del kx, ky
+        d = self.tree.distances_to_all(v)
         d[v] = math.inf
         d[self.tree.parents[v]] = math.inf
         near = np.argsort(d)[:k]
@@ -247,7 +275,7 @@ class _InspectionTree:
                 old = int(self.tree.parents[u])
                 self.children[old].remove(u)
                 self.children[v].append(u)
-                self.tree._parents[u] = v
+                self.tree.set_parent(u, v)
                 self._refresh(u, new_cost, new_bits, seen_of)
                 moved += 1
         return moved
@@ -321,8 +349,7 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
     seen_of: dict[int, int] = {0: seen_start}
     failures = np.zeros(n_pts, dtype=int)
     pending: dict[int, np.ndarray] = {}  # viewpoints the tree approached but did not reach
-    window: list[bool] = []
-    bias = options.goal_bias
+    bias = GoalBias(options)
     iterations, rounds, resets, solves, solve_fail = 0, 1, 0, 0, 0
     round_start_count = gained_count = tree.count[0]
     round_iter = 0
@@ -348,7 +375,7 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
         best_v = tree.best
         best_bits = tree.bits[best_v]
         q_target = None
-        if rng.random() < bias:
+        if rng.random() < bias.value:
             target = _pick_target(options.target, rng, points, best_bits, failures,
                                   problem.arm.end_effector(tree.tree.configs[best_v]))
             if target is not None and target in pending:
@@ -373,12 +400,7 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
         success = bool(added)
         if added and options.rewire is not Rewire.NONE:
             tree.rewire(added[-1], options.rewire, seen_of)
-        if options.dynamic_goal_bias:
-            window.append(success)
-            if len(window) > options.bias_window:
-                window.pop(0)
-            rate = sum(window) / len(window)
-            bias = min(options.max_goal_bias, max(options.min_goal_bias, options.bias_weight * rate))
+        bias.update(success)
         if best_total() > gained_count:
             gained_count = best_total()
             last_gain_it = iterations
@@ -429,9 +451,7 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
 
 
 def _jsonable(options: InspectionOptions) -> InspectionOptions:
-    """The options without the nested viewpoint options (reported separately)."""
-    from dataclasses import replace
-
+    """The options without the nested viewpoint options (not JSON-ready)."""
     return replace(options, viewpoint=None)
 
 

@@ -84,8 +84,6 @@ _GOAL_BIASED = frozenset({OmplPlanner.RRT, OmplPlanner.RRT_STAR, OmplPlanner.KPI
 #: Planners that take a maximum extension length.
 _RANGED = frozenset({OmplPlanner.RRT, OmplPlanner.RRT_CONNECT, OmplPlanner.RRT_STAR,
                      OmplPlanner.KPIECE1, OmplPlanner.BKPIECE1, OmplPlanner.LBKPIECE1})
-#: Planners that need a projection of the state space.
-_PROJECTED = frozenset({OmplPlanner.KPIECE1, OmplPlanner.BKPIECE1, OmplPlanner.LBKPIECE1})
 #: Planners that keep improving an asymptotically optimal solution until the budget ends.
 _OPTIMIZING = frozenset({OmplPlanner.RRT_STAR})
 #: Batch planners that take a number of samples.
@@ -133,12 +131,15 @@ class OmplOptions:
     goal_samples
         Most goal states offered for a position-only goal (inverse-kinematics solutions).
     cost_threshold
-        RRTstar: stop once the solution's joints-metric cost (workspace units) is at most
-        this; ``None`` optimises until the budget ends, ``inf`` stops at the first solution.
+        RRTstar: stop once the solution's joints-metric cost (workspace units) is below
+        this; ``None`` optimises until the budget ends, ``inf`` (or ``"inf"``, as
+        :meth:`to_dict` writes it: JSON has no infinity) stops at the first solution.
     simplify
-        Run OMPL's time-bounded path simplifier on the solution.
+        Run OMPL's time-bounded path simplifier on the solution (``extra["raw_cost"]``
+        keeps the cost before). It usually converges well inside its budget; one cut short
+        by the budget may differ between runs with the same seed.
     simplify_time_s
-        Budget of that simplification (seconds).
+        Budget of that simplification (seconds), on top of ``max_time_s``.
     record_tree
         Return the search tree(s) in :attr:`PlanResult.trees` (for pictures).
     """
@@ -168,13 +169,17 @@ class OmplOptions:
         for name in ("max_iterations", "batch_samples", "goal_samples"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.cost_threshold is not None and not self.cost_threshold > 0.0:
-            raise ValueError(f"cost_threshold must be positive or None, got {self.cost_threshold}")
+        if self.cost_threshold is not None:
+            object.__setattr__(self, "cost_threshold", float(self.cost_threshold))
+            if not self.cost_threshold > 0.0:
+                raise ValueError(f"cost_threshold must be positive or None, got {self.cost_threshold}")
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (enums as their values)."""
+        """JSON-ready dictionary (enums as their values, an infinite threshold as ``"inf"``)."""
         out = asdict(self)
         out["planner"] = self.planner.value
+        if self.cost_threshold is not None and math.isinf(self.cost_threshold):
+            out["cost_threshold"] = "inf"
         return out
 
 
@@ -247,7 +252,7 @@ class _CertifiedMotionValidator(ob.MotionValidator):
         joints = self._joints
         span = sum(abs(y - x if lim else wrap_float(y - x)) * r
                    for x, y, lim, r in zip(a, b, joints.limited, joints.levers))
-        # a state more than one resolution step into the motion is worth a cheap look first
+        # interior states only for motions spanning more resolution steps than states looked at
         steps = max(1, math.ceil(span / self._resolution))
         for k, t in enumerate(PRECHECK_FRACTIONS):
             if k >= steps:
@@ -590,10 +595,8 @@ def _take_solution(setup: _OmplSetup, options: OmplOptions, out: _Outcome) -> No
     raw[0] = _restore(problem.arm, problem.start, raw[0])
     path = raw
     if options.simplify:
-        t_s = time.perf_counter()
         path = _better(problem, raw, _simplify(setup, raw, SimplifyMethod.SIMPLIFY, options.simplify_time_s))
         out.extra["raw_cost"] = path_cost(problem.arm, raw, Metric.JOINTS)
-        out.extra["simplify_time_s"] = time.perf_counter() - t_s
     # defence in depth: never report as solved a path our own checkers reject
     if not (problem.motion.path_valid(path) and problem.goal_reached(path[-1])):
         out.reason = "OMPL's solution fails the certified motion check or the goal test"

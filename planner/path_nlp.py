@@ -52,8 +52,6 @@ log = logging.getLogger(__name__)
 
 #: Keeps relative joints this far (radians) from +-pi, where two links fold onto each other.
 FOLD_GUARD = 1e-3
-#: Smoothing of the Euclidean norms in the length objective (NLP length units, i.e. reach).
-LENGTH_EPS = 1e-4
 
 
 @dataclass(frozen=True)
@@ -82,6 +80,11 @@ class NlpOptions:
         Keepers' cameras stay at least this far from their points (workspace units).
     energy_weight
         Weight of the energy term relative to the length (dimensionless).
+    length_eps
+        Smoothing of the Euclidean norms in the length objective, ``sqrt(d^2 + eps^2)``
+        (fraction of the arm's reach).
+    mu_init
+        IPOPT's initial barrier parameter; small because the initial guess is a valid path.
     repair_attempts
         Re-solves with the margin doubled when the exact check rejects a solution.
     max_iter
@@ -90,6 +93,8 @@ class NlpOptions:
         IPOPT tolerances.
     max_time_s
         IPOPT wall-clock limit per solve (seconds).
+    ipopt_options
+        Further IPOPT options as ``(name, value)`` pairs (without the ``ipopt.`` prefix).
     """
 
     step: float = 0.1
@@ -101,8 +106,9 @@ class NlpOptions:
     goal_margin: float = 0.25
     view_margin: float = 0.05
     standoff: float = 3.0
-    energy_weight: float = 0.05
-    length_eps: float = 1e-4
+    energy_weight: float = 0.01
+    length_eps: float = 0.01
+    mu_init: float = 1e-3
     ipopt_options: tuple[tuple[str, Any], ...] = ()
     repair_attempts: int = 2
     max_iter: int = 150
@@ -111,7 +117,7 @@ class NlpOptions:
     max_time_s: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("step", "margin", "max_time_s", "tol", "acceptable_tol"):
+        for name in ("step", "margin", "max_time_s", "tol", "acceptable_tol", "length_eps", "mu_init"):
             v = getattr(self, name)
             if not (v > 0.0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be positive and finite, got {v}")
@@ -128,6 +134,7 @@ class NlpOptions:
         if not buckets or buckets[0] < 3:
             raise ValueError(f"waypoint_buckets must be counts >= 3, got {self.waypoint_buckets}")
         object.__setattr__(self, "waypoint_buckets", buckets)
+        object.__setattr__(self, "ipopt_options", tuple((str(k), v) for k, v in self.ipopt_options))
         if self.repair_attempts < 0:
             raise ValueError(f"repair_attempts must be >= 0, got {self.repair_attempts}")
         if self.max_iter < 1:
@@ -260,6 +267,7 @@ class PathNlp:
             "ipopt.max_wall_time": o.max_time_s,
             "ipopt.tol": o.tol,
             "ipopt.acceptable_tol": o.acceptable_tol,
+            "ipopt.mu_init": o.mu_init,
         }
         for key, value in o.ipopt_options:
             opts[f"ipopt.{key}"] = value
@@ -478,15 +486,19 @@ _CACHE: weakref.WeakKeyDictionary[Problem, dict[tuple, PathNlp]] = weakref.WeakK
 
 
 def path_nlp(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int], ...],
-             options: NlpOptions) -> PathNlp:
-    """The :class:`PathNlp` for this structure, built once per problem and reused."""
+             options: NlpOptions) -> tuple[PathNlp, bool]:
+    """The :class:`PathNlp` for this structure, built once per problem and reused.
+
+    Returns the NLP and whether it was built by this call.
+    """
     per_problem = _CACHE.setdefault(problem, {})
     key = (n_waypoints, keepers, options)
     nlp = per_problem.get(key)
-    if nlp is None:
-        nlp = PathNlp(problem, n_waypoints, keepers, options)
-        per_problem[key] = nlp
-    return nlp
+    if nlp is not None:
+        return nlp, False
+    nlp = PathNlp(problem, n_waypoints, keepers, options)
+    per_problem[key] = nlp
+    return nlp, True
 
 
 # ---------------------------------------------------------------------- resampling

@@ -85,16 +85,32 @@ def option_names(kind: PlannerKind | str) -> tuple[str, ...]:
 
 
 def _convert(value: Any, hint: Any) -> Any:
-    """Turn a plain value into the type a dataclass field expects (Enums from strings)."""
+    """Check a plain value against a dataclass field's type and convert it (Enums from
+    strings, ints to floats); ``ValueError`` when it does not fit."""
     candidates = typing.get_args(hint) or (hint,)
+    if value is None and type(None) in candidates:
+        return None
     for cand in candidates:
-        if isinstance(cand, type) and issubclass(cand, enum.Enum) and not isinstance(value, cand):
+        if isinstance(cand, type) and issubclass(cand, enum.Enum):
+            if isinstance(value, cand):
+                return value
             try:
                 return cand(value)
             except ValueError:
                 choices = ", ".join(str(m.value) for m in cand)
                 raise ValueError(f"{value!r} is not one of {choices}") from None
-    if float in candidates and isinstance(value, int) and not isinstance(value, bool):
+    is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if bool in candidates:
+        if not isinstance(value, bool):
+            raise ValueError(f"expected true or false, got {value!r}")
+        return value
+    if int in candidates:
+        if not (is_number and float(value).is_integer()):
+            raise ValueError(f"expected an integer, got {value!r}")
+        return int(value)
+    if float in candidates:
+        if not is_number:
+            raise ValueError(f"expected a number, got {value!r}")
         return float(value)
     return value
 

@@ -172,6 +172,14 @@ class SearchTree:
         d = self._key_distance(self._kx[idx][:, None], self._ky[idx][:, None], kx[None], ky[None])
         return d.min(axis=0)
 
+    def set_parent(self, index: int, parent: int) -> None:
+        """Re-parent vertex ``index`` (rewiring); the caller keeps the tree acyclic."""
+        self._parents[index] = parent
+
+    def distances_to_all(self, index: int) -> np.ndarray:
+        """Distances from vertex ``index`` to every vertex ``(V,)`` (itself included, 0)."""
+        return self._key_distance(self._kx[index], self._ky[index], self._kx[: self.size], self._ky[: self.size])
+
     def path_to(self, index: int) -> np.ndarray:
         """Configurations from the root to vertex ``index``, root first: ``(k, n)``."""
         chain = []

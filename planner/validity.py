@@ -29,7 +29,7 @@ from planner.world import World
 FOLD_TOLERANCE = 1e-9
 
 #: Batches are processed in chunks of this many configurations to stay in cache.
-CHUNK = 2048
+CHUNK = 4096
 
 #: Obstacle edges per broad-phase group (consecutive edges of one ring).
 EDGE_GROUP = 4

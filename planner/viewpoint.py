@@ -161,8 +161,6 @@ class ViewpointOptions:
     gd_iterations: int = 200
     pool_size: int = DEFAULT_POOL_SIZE
     pool_seed: int = 0
-    pool_reference_weight: float = 0.0
-    start_from_reference: bool = True
     ipopt_options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
@@ -473,23 +471,31 @@ class ViewpointSolver:
         return q, self.options.gd_iterations
 
     # ------------------------------------------------------------------ starts
-    def ranked_pool(self, target: np.ndarray, count: int = POOL_SHORTLIST,
-                    q_ref: np.ndarray | None = None) -> np.ndarray:
-        """The ``count`` pool configurations that look most promising for ``target``, best first.
+    def ranked_starts(self, target: np.ndarray, count: int = POOL_SHORTLIST,
+                      q_ref: np.ndarray | None = None) -> np.ndarray:
+        """The constructive starts for ``target``: up to ``count`` configurations, best first.
 
-        Ranked by viewing cost ``J``, with :data:`OCCLUSION_PENALTY` added when the sight
-        segment is blocked (tested on the ``count`` best by ``J`` only). These are the
-        constructive starts.
+        Candidates are the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost
+        ``J``, plus ``q_ref`` when it is valid. Those that already see the target (``J <= 1``,
+        sight segment unblocked) come first, nearest to ``q_ref`` first; the others follow by
+        ``J``, plus :data:`OCCLUSION_PENALTY` when occluded.
         """
         J = _cost_from(self.arm, self._pool_ee, self._pool_heading, target)
-        if q_ref is not None and self.options.pool_reference_weight > 0.0:
-            d = joint_delta(self.arm, self._pool_q, q_ref)
-            J = J + self.options.pool_reference_weight * (d * d).sum(axis=1)
-        count = min(count, len(J))
-        idx = np.argpartition(J, count - 1)[:count] if count < len(J) else np.arange(len(J))
-        score = J[idx] + OCCLUSION_PENALTY * self.world.segments_blocked(
-            self._pool_ee[idx], np.broadcast_to(target, (len(idx), 2)))
-        return self._pool_q[idx[np.argsort(score, kind="stable")]]
+        short = min(POOL_SHORTLIST, len(J))
+        idx = np.argpartition(J, short - 1)[:short] if short < len(J) else np.arange(len(J))
+        cand, ee, J = self._pool_q[idx], self._pool_ee[idx], J[idx]
+        if q_ref is not None and self.validity.is_valid(q_ref):
+            cand = np.vstack((q_ref, cand))
+            ee = np.vstack((self.arm.end_effector(q_ref), ee))
+            J = np.concatenate((viewing_cost(self.arm, q_ref, target).reshape(1), J))
+        blocked = self.world.segments_blocked(ee, np.broadcast_to(target, ee.shape))
+        score = J + OCCLUSION_PENALTY * blocked
+        good = (J <= 1.0) & ~blocked
+        if q_ref is not None and good.any():
+            d = joint_delta(self.arm, cand, q_ref)
+            # negative scores sort the seeing candidates first, the nearest first
+            score = np.where(good, -1.0 / (1.0 + (d * d).sum(axis=1)), score)
+        return cand[np.argsort(score, kind="stable")[:count]]
 
     def random_valid(self, rng: np.random.Generator, count: int = 1,
                      rounds: int = SAMPLE_ROUNDS) -> np.ndarray:
@@ -512,10 +518,8 @@ class ViewpointSolver:
 
     def _starts(self, target: np.ndarray, q_ref: np.ndarray | None,
                 rng: np.random.Generator) -> Iterator[np.ndarray]:
-        """Starts in order: the reference, the ranked pool, then random valid configurations."""
-        if q_ref is not None and self.options.start_from_reference:
-            yield q_ref
-        yield from self.ranked_pool(target, min(self.options.max_starts, POOL_SHORTLIST), q_ref)
+        """Starts in order: the constructive ones (:meth:`ranked_starts`), then random valid ones."""
+        yield from self.ranked_starts(target, self.options.max_starts, q_ref)
         while True:
             q = self.random_valid(rng, 1)
             if len(q) == 0:

@@ -189,12 +189,12 @@ def _tour(dist: np.ndarray) -> list[int]:
             rest = order[:i] + order[i + 1 :]
             best_len, best_pos = base, None
             for pos in range(1, len(rest) + 1):
-                trial = rest[:pos] + [node] + rest[pos:]
+                trial = [*rest[:pos], node, *rest[pos:]]
                 tl = length(trial)
                 if tl < best_len - 1e-9:
                     best_len, best_pos = tl, pos
             if best_pos is not None:
-                order = rest[:best_pos] + [node] + rest[best_pos:]
+                order = [*rest[:best_pos], node, *rest[best_pos:]]
                 improved = True
     return order
 
@@ -327,8 +327,9 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
             improve += 1
         # more candidates for the next round
         if options.ik_per_round:
-            pick = rng.choice(targets, size=min(options.ik_per_round, len(targets)), replace=False) if len(targets) else []
-            add_ik(np.asarray(pick, dtype=int), random_valid(len(pick)))
+            count = min(options.ik_per_round, len(targets))
+            pick = rng.choice(targets, size=count, replace=False) if count else np.zeros(0, dtype=int)
+            add_ik(pick, random_valid(len(pick)))
         add_random(options.random_samples)
 
     if best_path is None:

@@ -50,8 +50,11 @@ SEEN_COLOR = "#009E73"
 UNSEEN_COLOR = "#D55E00"
 GOAL_COLOR = "#CC79A7"
 START_COLOR = "#000000"
-TREE_COLORS = ("#8C8C8C", "#56B4E9")
+TREE_COLORS = ("#7F7F7F", "#56B4E9")
 OBSTACLE_FACE, OBSTACLE_EDGE = "#BDBDBD", "#424242"
+#: Every colour of the style (kept exactly in GIF palettes).
+STYLE_COLORS = (ARM_COLOR, TRACE_COLOR, CONE_COLOR, SEEN_COLOR, UNSEEN_COLOR, GOAL_COLOR,
+                START_COLOR, *TREE_COLORS, OBSTACLE_FACE, OBSTACLE_EDGE, "#FFFFFF")
 #: Colours of the series in experiment plots, one per setting (cycled).
 SERIES_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
                  "#F0E442")
@@ -60,6 +63,9 @@ SERIES_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9
 VIEW_MARGIN = 0.03
 #: Alpha of the ghost arms drawn along a path.
 GHOST_ALPHA = 0.3
+#: Tree markers: total marker area shared by the vertices, clipped to this range (points^2).
+TREE_MARKER_BUDGET = 2000.0
+TREE_MARKER_RANGE = (1.0, 9.0)
 #: Number of ghost arms :func:`draw_path` draws between the start and the end.
 DEFAULT_GHOSTS = 4
 #: Spacing of the samples of a drawn end-effector trace (workspace units of arm motion).
@@ -70,14 +76,18 @@ TRACE_MAX_SAMPLES = 4000
 #: Resolution of written PNG figures (dots per inch) and their size (inches).
 PNG_DPI = 150
 PNG_SIZE = (6.0, 6.4)
+#: Size of each experiment plot (inches).
+EXPERIMENT_PLOT_SIZE = (5.0, 4.2)
 #: Animation defaults: frames per second, workspace motion between frames, frame cap, size.
 GIF_FPS = 20
 GIF_SPACING = 4.0
 GIF_MAX_FRAMES = 120
 GIF_DPI = 80
 GIF_SIZE = (5.0, 5.0)
-#: Colours in a GIF's shared palette.
-GIF_COLORS = 64
+#: Colours in a GIF's shared palette, and the height (pixels) of the band each style colour
+#: gets in the image the palette is built from.
+GIF_COLORS = 96
+PALETTE_BAND = 8
 
 #: Suffixes :func:`save_animation` writes.
 ANIMATION_SUFFIXES = (".gif", ".mp4")
@@ -361,17 +371,21 @@ def draw_arm(ax: Axes, arm: Arm, q: np.ndarray, *, color: str = ARM_COLOR, alpha
 
 
 def draw_tree(ax: Axes, arm: Arm, tree: Tree, edges: bool = False, *, color: str = TREE_COLORS[0],
-              size: float = 2.0, alpha: float = 0.6, label: str | None = None) -> list[Any]:
+              size: float | None = None, alpha: float = 0.7, label: str | None = None) -> list[Any]:
     """Draw a search tree as its vertices' end-effector positions (and optionally its edges).
 
     Edges are drawn as straight segments between end-effector positions; the arm's real
-    motion between two vertices bends (see the module docstring).
+    motion between two vertices bends (see the module docstring). ``size`` is the marker area
+    (points squared); by default it shrinks as the tree grows so big trees do not turn into
+    a blot.
     """
     from matplotlib.collections import LineCollection
 
     if len(tree) == 0:
         return []
     ee = arm.end_effector(np.asarray(tree.configs, dtype=float))
+    if size is None:
+        size = float(np.clip(TREE_MARKER_BUDGET / len(tree), *TREE_MARKER_RANGE))
     out: list[Any] = []
     if edges:
         parents = np.asarray(tree.parents)
@@ -558,8 +572,10 @@ def _no_data(ax: Axes) -> None:
 
 
 def _legend(ax: Axes) -> None:
+    """Legend below the axes, clear of the data."""
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize="small", frameon=False)
+        ax.legend(fontsize="small", frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.2),
+                  ncol=2, handlelength=1.6, columnspacing=1.2)
 
 
 # ---------------------------------------------------------------------- figures and files
@@ -601,7 +617,7 @@ def save_figure(fig: Figure, out_path: str | Path, dpi: float = PNG_DPI) -> None
     out_path = Path(out_path)
     fmt = out_path.suffix.lstrip(".").lower() or "png"
     with atomic_output(out_path) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=dpi)
+        fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.05)
 
 
 def plan_figure(problem: Problem, result: PlanResult, *, tree_edges: bool = False,
@@ -688,13 +704,23 @@ class _Animation:
         self.title.set_text(text)
 
     def palette_image(self) -> np.ndarray:
-        """RGB ``(2H, W, 3)``: the first and last frames, which hold every colour used."""
+        """RGB image holding every colour of the animation, to build the GIF's palette from.
+
+        The first and last frames, plus a band of each style colour: small markers (the goal
+        star) would otherwise lose their colour to the big areas in the palette.
+        """
+        from matplotlib.colors import to_rgb
+
         canvas = self.fig.canvas
         rendered = []
         for k in (0, len(self.frames) - 1):
             self.update(k)
             canvas.draw()
             rendered.append(np.array(canvas.buffer_rgba())[..., :3])
+        width = rendered[0].shape[1]
+        for colour in STYLE_COLORS:
+            rgb = np.round(255 * np.array(to_rgb(colour))).astype(np.uint8)
+            rendered.append(np.broadcast_to(rgb, (PALETTE_BAND, width, 3)))
         return np.vstack(rendered)
 
     def blit_frames(self) -> Iterator[np.ndarray]:
@@ -801,7 +827,7 @@ def save_experiment_plots(out_prefix: str | Path, success: Mapping[str, Any],
     for name, draw, data in (("success_vs_time", draw_success_vs_time, success),
                              ("cost_vs_time", draw_cost_vs_time, cost),
                              ("time_vs_cost", draw_time_vs_cost, scatter)):
-        fig = new_figure((5.0, 3.6))
+        fig = new_figure(EXPERIMENT_PLOT_SIZE)
         ax = fig.add_subplot()
         draw(ax, data)
         if title:

@@ -140,21 +140,26 @@ def test_write_outputs(tmp_path: Path, open_files: tuple[str, str]) -> None:
     records = ex.run_experiments(ex.make_specs([motion_file, points_file], settings, range(4)),
                                  workers=1, planner_fn=fake_planner)
     out = tmp_path / "out"
-    written = ex.write_outputs(out, records)
+    written = ex.write_outputs(out, records, plots=False)
     assert ex.read_records(out / "runs.jsonl") == json.loads(json.dumps(records))
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted([
         "runs.jsonl", "summary.txt",
         "open_fake,goal_bias=0.05_summary.txt", "open_fake,goal_bias=0.2_summary.txt",
         "points_fake,goal_bias=0.05_summary.txt", "points_fake,goal_bias=0.2_summary.txt",
-        *(f"{p}_{k}.png" for p in ("open", "points")
-          for k in ("success_vs_time", "cost_vs_time", "time_vs_cost")),
     ])
     assert sorted(p.name for p in written) == names
-    with Image.open(out / "open_success_vs_time.png") as im:
-        assert im.format == "PNG"
     table = (out / "summary.txt").read_text().splitlines()
     assert len(table) == 2 + 4 and "2/4" in table[2]
+    # plots: three per problem, valid PNG files (also when no run of a problem succeeded)
+    plotted = ex.write_outputs(tmp_path / "plots", [r for r in records if r["problem"] == "points"])
+    pngs = sorted(p.name for p in plotted if p.suffix == ".png")
+    assert pngs == ["points_cost_vs_time.png", "points_success_vs_time.png",
+                    "points_time_vs_cost.png"]
+    assert not any(r["success"] for r in records if r["problem"] == "points")
+    for name in pngs:
+        with Image.open(tmp_path / "plots" / name) as im:
+            assert im.format == "PNG"
 
 
 # ---------------------------------------------------------------------- the real planner
@@ -175,3 +180,52 @@ def test_real_planner_same_records_with_one_or_two_workers(room_motion: Problem)
         assert r["agrees"], r
         if r["success"]:
             assert r["valid"] and r["goal_reached"] and r["cost"] > 0
+
+
+# ---------------------------------------------------------------------- the CLI
+def test_cli_bench(tmp_path: Path, capsys: pytest.CaptureFixture[str], room_motion: Problem) -> None:
+    pytest.importorskip("planner.planners")
+    from planner.cli import main
+
+    out = tmp_path / "bench"
+    code = main(["bench", str(room_motion.source), "--planner", "rrt-connect", "--planner", "rrt",
+                 "--goal-bias", "0.05", "0.2", "--seeds", "2", "--max-iterations", "50",
+                 "--workers", "1", "--no-plots", "--out", str(out)])
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "3 setting(s) x 2 seed(s) = 6 runs" in captured.err
+    assert "room_motion  rrt,goal_bias=0.2" in captured.out
+    records = ex.read_records(out / "runs.jsonl")
+    assert [(r["setting"], r["seed"]) for r in records] == [
+        (s, seed) for s in ("rrt-connect", "rrt,goal_bias=0.05", "rrt,goal_bias=0.2")
+        for seed in (0, 1)]
+    assert all(r["options"]["max_iterations"] == 50 and r["iterations"] <= 50 for r in records)
+    assert (out / "room_motion_rrt,goal_bias=0.2_summary.txt").is_file()
+    assert not list(out.glob("*.png"))
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--option", "goal_bais=0.1"], "goal_bais: no planner among rrt has this option"),
+    (["--option", "nonsense"], "--option: expected NAME=V1"),
+    (["--goal-bias", "1.5"], "goal_bias"),
+    (["--seeds", "0"], "--seeds: must be >= 1"),
+])
+def test_cli_bench_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                             room_motion: Problem, extra: list[str], message: str) -> None:
+    pytest.importorskip("planner.planners")
+    from planner.cli import main
+
+    code = main(["bench", str(room_motion.source), "--planner", "rrt", "--out", str(tmp_path / "o"),
+                 *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_bench_refuses_two_problems_with_one_name(tmp_path: Path, capsys, room_motion) -> None:
+    from planner.cli import main
+
+    copy = tmp_path / "other.json"
+    copy.write_text(Path(room_motion.source).read_text())  # same "name" field inside
+    code = main(["bench", str(room_motion.source), str(copy), "--out", str(tmp_path / "o")])
+    assert code == 2 and "same name 'room_motion'" in capsys.readouterr().err

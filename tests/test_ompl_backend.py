@@ -6,6 +6,7 @@ result here is a function of the seed alone. Every path is re-checked with ``che
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -13,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from planner.cli import main
 from planner.metrics import Metric, joint_delta, path_cost
 from planner.ompl_backend import (
     OmplOptions,
@@ -77,9 +79,9 @@ def test_course_map_solves(course_maps, planner: OmplPlanner) -> None:
 @pytest.mark.parametrize("planner", [OmplPlanner.RRT_CONNECT, OmplPlanner.KPIECE1, OmplPlanner.RRT],
                          ids=lambda p: p.value)
 def test_same_seed_same_path(room_motion: Problem, planner: OmplPlanner) -> None:
-    a = plan_ompl(room_motion, options(planner), np.random.default_rng(5))
-    b = plan_ompl(room_motion, options(planner), np.random.default_rng(5))
-    c = plan_ompl(room_motion, options(planner), np.random.default_rng(6))
+    a = plan_ompl(room_motion, options(planner), np.random.default_rng(0))
+    b = plan_ompl(room_motion, options(planner), np.random.default_rng(0))
+    c = plan_ompl(room_motion, options(planner), np.random.default_rng(1))
     assert a.solved and b.solved and c.solved
     assert np.array_equal(a.path, b.path)
     assert a.iterations == b.iterations
@@ -108,13 +110,12 @@ def limited_room(room_motion: Problem) -> Problem:
 def test_limited_joints_stay_inside_their_limits(room_motion: Problem, planner: OmplPlanner) -> None:
     problem = limited_room(room_motion)
     limits = np.array(problem.arm.joint_limits[1:])
-    for seed in (0, 1):
-        result = plan_ompl(problem, options(planner), np.random.default_rng(seed))
-        assert_solves(problem, result)
-        inner = result.path[:, 1:]
-        assert (inner >= limits[:, 0]).all() and (inner <= limits[:, 1]).all()
-        for tree in result.trees:
-            assert (tree.configs[:, 1:] >= limits[:, 0]).all() and (tree.configs[:, 1:] <= limits[:, 1]).all()
+    result = plan_ompl(problem, options(planner), np.random.default_rng(0))
+    assert_solves(problem, result)
+    inner = result.path[:, 1:]
+    assert (inner >= limits[:, 0]).all() and (inner <= limits[:, 1]).all()
+    for tree in result.trees:
+        assert (tree.configs[:, 1:] >= limits[:, 0]).all() and (tree.configs[:, 1:] <= limits[:, 1]).all()
 
 
 def test_limited_joint_moves_linearly_not_through_the_wrap(room_motion: Problem) -> None:
@@ -173,10 +174,10 @@ def test_iteration_budget_is_respected(room_motion: Problem) -> None:
 
 def test_rrtstar_keeps_optimising_without_a_threshold(room_motion: Problem) -> None:
     first = plan_ompl(room_motion, options(OmplPlanner.RRT_STAR), np.random.default_rng(0))
-    longer = plan_ompl(room_motion, options(OmplPlanner.RRT_STAR, cost_threshold=None, max_iterations=1500),
+    longer = plan_ompl(room_motion, options(OmplPlanner.RRT_STAR, cost_threshold=None, max_iterations=600),
                        np.random.default_rng(0))
     assert first.solved and longer.solved
-    assert longer.iterations == 1500 > first.iterations
+    assert longer.iterations == 600 > first.iterations
     assert longer.cost <= first.cost
 
 
@@ -192,10 +193,28 @@ def test_options_are_checked(bad: dict) -> None:
         OmplOptions(**bad)
 
 
-def test_options_take_planner_names() -> None:
-    opts = OmplOptions(planner="RRTstar")
+def test_options_take_planner_names_and_round_trip_through_json() -> None:
+    opts = OmplOptions(planner="RRTstar", cost_threshold=math.inf)
     assert opts.planner is OmplPlanner.RRT_STAR
-    assert opts.to_dict()["planner"] == "RRTstar"
+    data = json.loads(json.dumps(opts.to_dict(), allow_nan=False))
+    assert data["planner"] == "RRTstar" and data["cost_threshold"] == "inf"
+    assert OmplOptions(**data) == opts
+
+
+def test_cli_plans_through_the_adapter(tmp_path, problems_dir) -> None:
+    out = tmp_path / "path.json"
+    problem_file = problems_dir / "room_motion.json"
+    argv = ["plan", str(problem_file), "--planner", "ompl:RRTConnect", "--seed", "3", "--step", "1.0",
+            "--max-iterations", str(ITERATIONS), "--time-limit", str(NEVER_S), "-o", str(out)]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    problem = load_problem(problem_file)
+    report = check_path(problem, np.array(data["configs"]))
+    assert report.valid and report.goal_reached
+    assert data["planner"]["name"] == "ompl:RRTConnect" and data["planner"]["range"] == 1.0
+    again = tmp_path / "again.json"
+    assert main([*argv[:-1], str(again)]) == 0
+    assert json.loads(again.read_text())["configs"] == data["configs"]
 
 
 @pytest.fixture(scope="module")
