@@ -107,7 +107,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 #: ``planner plan`` flags and the planner option each sets (OMPL planners call the step "range").
 _PLAN_FLAGS = {"time_limit": "max_time_s", "max_iterations": "max_iterations", "extend": "extend",
-               "step": "step", "goal_bias": "goal_bias", "metric": "metric", "goal_mode": "goal_mode"}
+               "step": "step", "goal_bias": "goal_bias", "metric": "metric", "goal_mode": "goal_mode",
+               "coverage": "coverage"}
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -124,19 +125,33 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """``planner plan PROBLEM``: plan a motion, print one line, write the path file and pictures."""
     from planner.metrics import Metric
     from planner.pathio import path_file_data, write_json_atomic
-    from planner.planners import PlannerKind, make_options, option_names, run_planner
+    from planner.planners import (
+        DEFAULT_INSPECTION_PLANNER,
+        DEFAULT_MOTION_PLANNER,
+        PlannerKind,
+        make_options,
+        option_names,
+        run_planner,
+    )
     from planner.rrt import Extension
     from planner.space import GoalMode
 
-    kind = PlannerKind(args.planner)
     for flag, out in (("-o", args.output), ("--plot", args.plot), ("--gif", args.gif)):
         if out is not None and _same_file(out, args.problem):
             raise InputError(out, flag, "refusing to overwrite the problem file")
     if args.seed < 0:
         raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
     problem = load_problem(args.problem)
-    if problem.goal is None:
-        raise InputError(problem.source, "goal", "the problem has no motion goal to plan for")
+    if args.planner is not None:
+        kind = PlannerKind(args.planner)
+    elif problem.n_points and (problem.goal is None or args.coverage is not None):
+        kind = DEFAULT_INSPECTION_PLANNER
+    else:
+        kind = DEFAULT_MOTION_PLANNER
+    if kind.is_inspection and not problem.n_points:
+        raise InputError(problem.source, "inspection", f"the problem has no inspection points for {kind.value}")
+    if not kind.is_inspection and problem.goal is None:
+        raise InputError(problem.source, "goal", f"the problem has no motion goal for {kind.value}")
     enums = {"extend": Extension, "metric": Metric, "goal_mode": GoalMode}
     accepted = option_names(kind)
     options = {}
@@ -180,16 +195,20 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def _add_plan_parser(sub: argparse._SubParsersAction) -> None:
     from planner.metrics import Metric
-    from planner.planners import DEFAULT_MOTION_PLANNER, PlannerKind
+    from planner.planners import DEFAULT_INSPECTION_PLANNER, DEFAULT_MOTION_PLANNER, PlannerKind
     from planner.rrt import Extension
     from planner.space import GoalMode
 
-    p = sub.add_parser("plan", help="plan a motion to the goal of a problem",
-                       description="Plan a motion to the problem's goal and print a one-line summary. "
-                       "Exit 0 when solved, 1 when not, 2 on bad input.")
+    p = sub.add_parser("plan", help="plan a motion to the goal, or an inspection path, of a problem",
+                       description="Plan a motion to the problem's goal, or a path that inspects its points, "
+                       "and print a one-line summary. Exit 0 when solved, 1 when not, 2 on bad input.")
     p.add_argument("problem", help="problem file (native or course JSON)")
-    p.add_argument("--planner", choices=[k.value for k in PlannerKind], default=DEFAULT_MOTION_PLANNER.value,
-                   help=f"planner (default {DEFAULT_MOTION_PLANNER.value})")
+    p.add_argument("--planner", choices=[k.value for k in PlannerKind], default=None,
+                   help=f"planner (default {DEFAULT_MOTION_PLANNER.value} for motion problems, "
+                   f"{DEFAULT_INSPECTION_PLANNER.value} for problems with inspection points and no goal, "
+                   "or when --coverage is given)")
+    p.add_argument("--coverage", type=float, metavar="C",
+                   help="inspection: target fraction of the points in (0, 1] (default: the problem's)")
     p.add_argument("--extend", choices=[e.value for e in Extension],
                    help="rrt extension: e1 all the way to the sample, e2 at most --step (default e2)")
     p.add_argument("--step", type=float, metavar="RAD",
@@ -210,6 +229,8 @@ def _add_plan_parser(sub: argparse._SubParsersAction) -> None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """``planner bench PROBLEM... [--planner K ...] [grid axes] --seeds N --out DIR``."""
+    from pathlib import Path
+
     from planner import experiments as ex
     from planner.planners import DEFAULT_MOTION_PLANNER, make_options
     from planner.progress import ProgressBar
@@ -225,6 +246,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     for flag, value in (("--seeds", args.seeds), ("--workers", args.workers)):
         if value is not None and value < 1:
             raise InputError(where, flag, f"must be >= 1, got {value}")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError(args.out, "--out", "exists and is not a folder")
     kinds = list(dict.fromkeys(args.planners or [DEFAULT_MOTION_PLANNER.value]))
     axes: dict[str, list] = {}
     for name in ("extend", "step", "goal_bias", "coverage"):
@@ -310,6 +333,71 @@ def _add_bench_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_bench)
 
 
+def cmd_smooth(args: argparse.Namespace) -> int:
+    """``planner smooth PROBLEM PATH -o OUT.json``: shorten a path, print one line, write it."""
+    from planner.pathio import json_ready, write_json_atomic
+    from planner.smoothing import SmoothMethod, SmoothOptions, smooth
+
+    for what, other in (("the input path file", args.path), ("the problem file", args.problem)):
+        if _same_file(args.output, other):
+            raise InputError(args.output, "-o", f"refusing to overwrite {what}")
+    if args.seed < 0:
+        raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
+    if not (args.time_limit > 0.0 and math.isfinite(args.time_limit)):
+        raise InputError("command line", "--time-limit", f"must be a positive number of seconds, got {args.time_limit}")
+    problem = load_problem(args.problem)
+    configs = read_path(args.path, problem.arm.n_joints)
+    options = SmoothOptions(method=SmoothMethod(args.method), max_time_s=args.time_limit)
+    try:
+        out, report = smooth(problem, configs, options, np.random.default_rng(args.seed))
+    except ValueError as exc:
+        raise InputError(args.path, "", str(exc)) from None
+    check = check_path(problem, out)
+    write_json_atomic(args.output, json_ready({
+        "configs": out,
+        "cost": check.cost,
+        "raw_cost": report.cost_before,
+        "coverage": check.coverage,
+        "seen": check.seen,
+        "goal_reached": check.goal_reached,
+        "seed": args.seed,
+        "smoothed_from": str(args.path),
+        "smoothing": report.to_dict(),
+    }))
+    parts = [f"smooth ({report.method.value}): cost {report.cost_before:.1f} -> {report.cost_after:.1f} "
+             f"(-{100.0 * report.reduction:.0f} %)",
+             f"{report.waypoints_before} -> {report.waypoints_after} waypoints"]
+    if check.coverage is not None:
+        parts.append(f"coverage {report.coverage_before:.3f} -> {check.coverage:.3f}")
+    if check.goal_reached is not None:
+        parts.append("goal reached" if check.goal_reached else "goal NOT reached")
+    parts.append(f"{report.time_s:.2f} s -> {args.output}")
+    print(", ".join(parts))
+    return EXIT_OK if check.valid else EXIT_INVALID
+
+
+def _add_smooth_parser(sub: argparse._SubParsersAction) -> None:
+    from planner.smoothing import SmoothMethod, SmoothOptions
+
+    default = SmoothOptions()
+    p = sub.add_parser("smooth", help="shorten and smooth an existing path",
+                       description="Shorten a valid path without losing validity, the goal or any "
+                       "inspection point it sees; write the new path file and print one line. "
+                       "Exit 0 when the result checks valid, 2 on bad input.")
+    p.add_argument("problem", help="problem file (native or course JSON)")
+    p.add_argument("path", help="path file (JSON, .npy or course text)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.json",
+                   help="write the smoothed path file here (atomically; never the input)")
+    p.add_argument("--method", choices=[m.value for m in SmoothMethod], default=default.method.value,
+                   help="shortcut: coverage-keeping shortcuts; nlp: CasADi/IPOPT smoothing; all: "
+                   "shortcut + nlp + polish; ompl: OMPL's PathSimplifier (ignores coverage) "
+                   f"(default {default.method.value})")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=default.max_time_s, metavar="S",
+                   help=f"overall time budget, seconds (default {default.max_time_s:g})")
+    p.set_defaults(func=cmd_smooth)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``planner`` command."""
     parser = _Parser(prog="planner", description="Motion and inspection planning for planar arms.")
@@ -328,6 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_plan_parser(sub)
     _add_bench_parser(sub)
+    _add_smooth_parser(sub)
     return parser
 
 

@@ -6,9 +6,12 @@ toward a uniform sample and then greedily connects the other tree toward the new
 trees swap roles every iteration. The run ends when the trees meet, or — as the seed's RRT
 does — when a vertex of the start tree reaches the goal (``GoalMode.POSITION``).
 
-Hot path: the extension motion and the whole greedy-connect chain (every step toward the new
-vertex, computed in advance) go through ONE certified motion check per iteration; the chain's
-valid prefix is what the connect step adds.
+Hot path: the new vertex and every state of the greedy-connect chain (all steps toward the new
+vertex, computed in advance) are screened with the cheap batch state check, then the extension
+and the connect steps up to the first colliding state go through ONE certified motion check;
+the valid prefix is what the connect step adds. Most iterations end at the screen (the new
+vertex collides) and change no tree, so they are precomputed in batches (see
+:meth:`_ConnectRun.solve`) without changing the run.
 """
 
 from __future__ import annotations
@@ -20,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.metrics import Metric, normalise, path_cost
+from planner.metrics import Metric, path_cost
 from planner.problem import Problem
 from planner.result import PlanResult, Status
-from planner.rrt import SampleStream, _check_budgets, _check_step, failed_result, options_dict
+from planner.rrt import SampleStream, check_budgets, check_step, failed_result, options_dict
 from planner.space import GoalMode, JointSpace, SpaceInformation, make_goal_region
 from planner.tree import SearchTree, speculation_depth
 
@@ -32,7 +35,7 @@ log = logging.getLogger(__name__)
 #: Name of this planner in results and path files.
 PLANNER_NAME = "rrt-connect"
 #: Default extension / connection step (radians, cspace norm of the wrapped joint difference).
-DEFAULT_CONNECT_STEP = 1.0
+DEFAULT_CONNECT_STEP = 1.5
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,8 @@ class ConnectOptions:
     check_batch: int = 64
 
     def __post_init__(self) -> None:
-        _check_budgets(self.max_time_s, self.max_iterations)
-        _check_step(self.step)
+        check_budgets(self.max_time_s, self.max_iterations)
+        check_step(self.step)
         object.__setattr__(self, "metric", Metric(self.metric))
         object.__setattr__(self, "goal_mode", GoalMode(self.goal_mode))
         if self.ik_solutions < 1:
@@ -85,10 +88,8 @@ def connect_chain(space: JointSpace, a: np.ndarray, b: np.ndarray, step: float) 
     the last row is ``b`` itself, bit for bit.
     """
     d = space.delta(a, b)
-    norm = float(np.sqrt(d @ d))
-    count = max(1, math.ceil(norm / step))
-    t = np.arange(1, count + 1) / count
-    chain = normalise(space.arm, a + t[:, None] * d)
+    count = max(1, math.ceil(float(np.sqrt(d @ d)) / step))
+    chain = space.interpolate(a, b, np.arange(1, count + 1) / count)
     chain[-1] = b
     return chain
 
@@ -159,6 +160,7 @@ class _ConnectRun:
         arm = self.problem.arm
         path = np.zeros((0, arm.n_joints)) if path is None else path
         cost = path_cost(arm, path, Metric.JOINTS) if len(path) else math.inf
+        log.debug("%s: %s after %d iterations (%s)", PLANNER_NAME, status.value, iterations, reason)
         return PlanResult(path=path, status=status, cost=cost, iterations=iterations,
                           time_s=time.perf_counter() - self.t0,
                           tree_size=sum(len(t) for t in self.trees), reason=reason,

@@ -39,7 +39,7 @@ from planner.connect import connect_chain
 from planner.metrics import Metric, path_cost
 from planner.problem import Problem
 from planner.result import PlanResult, Status, Tree
-from planner.rrt import DEFAULT_STEP, Extension, _check_budgets, _check_step, options_dict
+from planner.rrt import DEFAULT_STEP, Extension, check_budgets, check_step, options_dict
 from planner.space import SpaceInformation
 from planner.tree import SearchTree
 from planner.viewpoint import ViewpointOptions, get_solver
@@ -136,8 +136,8 @@ class InspectionOptions:
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        _check_budgets(self.max_time_s, self.max_iterations)
-        _check_step(self.step)
+        check_budgets(self.max_time_s, self.max_iterations)
+        check_step(self.step)
         for name, enum in (("extend", Extension), ("target", TargetHeuristic), ("rewire", Rewire),
                            ("metric", Metric)):
             object.__setattr__(self, name, enum(getattr(self, name)))

@@ -98,7 +98,7 @@ class NlpOptions:
     """
 
     step: float = 0.1
-    min_waypoints: int = 16
+    min_waypoints: int = 32
     max_waypoints: int = 64
     waypoint_buckets: tuple[int, ...] = (16, 24, 32, 40, 48, 64, 80, 96)
     margin: float = 1.5

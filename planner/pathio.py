@@ -106,6 +106,16 @@ def _check(src: str, field: str, arr: np.ndarray, n_joints: int) -> np.ndarray:
     return arr
 
 
+#: Mode of written files before the umask (as ``open`` would create them).
+_DEFAULT_MODE = 0o666
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_json_atomic(path: str | Path, data: Any) -> None:
     """Write ``data`` as JSON to ``path`` via a temporary file and a rename."""
     path = Path(path)
@@ -121,6 +131,7 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        os.chmod(tmp, _DEFAULT_MODE & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -150,7 +161,8 @@ def path_file_data(result: PlanResult, seed: int | None = None) -> dict[str, Any
 
     Fields: ``configs``, ``cost`` (joints metric; ``null`` without a path), ``coverage``,
     ``seen``, ``status``, ``time_s``, ``seed``, ``planner`` (``name`` plus every option),
-    ``iterations``, ``tree_size``, ``reason`` and, when the planner reports any, ``extra``.
+    ``iterations``, ``tree_size``, ``reason``, for inspection planners ``new_seen`` (per waypoint,
+    the indices of the points first seen there) and, when the planner reports any, ``extra``.
     Two runs with the same seed give the same object except :data:`TIMING_FIELDS`.
     """
     data: dict[str, Any] = {
@@ -166,6 +178,9 @@ def path_file_data(result: PlanResult, seed: int | None = None) -> dict[str, Any
         "tree_size": result.tree_size,
         "reason": result.reason,
     }
-    if result.extra:
-        data["extra"] = result.extra
+    extra = dict(result.extra)
+    if "new_seen" in extra:  # per-waypoint indices of the points first seen there
+        data["new_seen"] = extra.pop("new_seen")
+    if extra:
+        data["extra"] = extra
     return json_ready(data)

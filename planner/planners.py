@@ -19,9 +19,11 @@ from typing import Any
 import numpy as np
 
 from planner.connect import ConnectOptions, plan_connect
+from planner.inspection import InspectionOptions, plan_inspection
 from planner.problem import Problem
 from planner.result import PlanResult
 from planner.rrt import RrtOptions, plan_rrt
+from planner.viewpoint_tour import TourOptions, plan_viewpoint_tour
 
 #: Prefix of the kinds served by the OMPL backend.
 OMPL_PREFIX = "ompl:"
@@ -40,6 +42,8 @@ class PlannerKind(str, Enum):
     OMPL_LBKPIECE1 = "ompl:LBKPIECE1"
     OMPL_FMT = "ompl:FMT"
     OMPL_BFMT = "ompl:BFMT"
+    RRT_INSPECT = "rrt-inspect"
+    VIEWPOINT_TOUR = "viewpoint-tour"
 
     @property
     def is_ompl(self) -> bool:
@@ -54,8 +58,16 @@ class PlannerKind(str, Enum):
         return self.value[len(OMPL_PREFIX):]
 
 
+    @property
+    def is_inspection(self) -> bool:
+        """Whether this kind plans inspection paths (needs inspection points)."""
+        return self in (PlannerKind.RRT_INSPECT, PlannerKind.VIEWPOINT_TOUR)
+
+
 #: The default planner for motion problems.
 DEFAULT_MOTION_PLANNER = PlannerKind.RRT_CONNECT
+#: The default planner for problems with inspection points.
+DEFAULT_INSPECTION_PLANNER = PlannerKind.VIEWPOINT_TOUR
 
 
 def planner_kind(kind: PlannerKind | str) -> PlannerKind:
@@ -72,6 +84,10 @@ def _options_class(kind: PlannerKind) -> type:
         return ConnectOptions
     if kind is PlannerKind.RRT:
         return RrtOptions
+    if kind is PlannerKind.RRT_INSPECT:
+        return InspectionOptions
+    if kind is PlannerKind.VIEWPOINT_TOUR:
+        return TourOptions
     from planner.ompl_backend import OmplOptions
 
     return OmplOptions
@@ -157,6 +173,8 @@ def _ompl_runner(problem: Problem, options: Any, rng: np.random.Generator) -> Pl
 _RUNNERS: dict[type, Callable[[Problem, Any, np.random.Generator], PlanResult]] = {
     ConnectOptions: plan_connect,
     RrtOptions: plan_rrt,
+    InspectionOptions: plan_inspection,
+    TourOptions: plan_viewpoint_tour,
 }
 
 

@@ -29,8 +29,10 @@ from planner.tree import SearchTree, speculation_depth
 
 log = logging.getLogger(__name__)
 
+#: Name of this planner in results and path files.
+PLANNER_NAME = "rrt"
 #: Default E2 step (radians, cspace norm of the wrapped joint difference).
-DEFAULT_STEP = 0.5
+DEFAULT_STEP = 1.0
 #: Samples drawn from the generator at a time (fixed, so results never depend on batching).
 SAMPLE_BLOCK = 256
 
@@ -44,14 +46,16 @@ class Extension(str, Enum):
     E2 = "e2"
 
 
-def _check_budgets(max_time_s: float, max_iterations: int) -> None:
+def check_budgets(max_time_s: float, max_iterations: int) -> None:
+    """``ValueError`` unless ``max_time_s > 0`` (seconds) and ``max_iterations`` is an int >= 1."""
     if not max_time_s > 0.0:
         raise ValueError(f"max_time_s must be positive seconds, got {max_time_s}")
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
         raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
 
 
-def _check_step(step: float) -> None:
+def check_step(step: float) -> None:
+    """``ValueError`` unless ``step`` is a positive finite number of radians."""
     if not (step > 0.0 and math.isfinite(step)):
         raise ValueError(f"step must be a positive finite number of radians, got {step}")
 
@@ -97,14 +101,14 @@ class RrtOptions:
     metric: Metric = Metric.JOINTS
     goal_mode: GoalMode = GoalMode.POSITION
     ik_solutions: int = 8
-    check_batch: int = 64
+    check_batch: int = 128
 
     def __post_init__(self) -> None:
-        _check_budgets(self.max_time_s, self.max_iterations)
+        check_budgets(self.max_time_s, self.max_iterations)
         object.__setattr__(self, "extend", Extension(self.extend))
         object.__setattr__(self, "metric", Metric(self.metric))
         object.__setattr__(self, "goal_mode", GoalMode(self.goal_mode))
-        _check_step(self.step)
+        check_step(self.step)
         if not 0.0 <= self.goal_bias <= 1.0:
             raise ValueError(f"goal_bias must be a probability in [0, 1], got {self.goal_bias}")
         if self.ik_solutions < 1:
@@ -147,10 +151,9 @@ class SampleStream:
         self._pos += count
 
 
-def failed_result(planner: str, options: Any, n_joints: int, reason: str, t0: float,
-                  status: Status = Status.FAILED) -> PlanResult:
-    """A result without a path."""
-    return PlanResult(path=np.zeros((0, n_joints)), status=status, cost=math.inf, iterations=0,
+def failed_result(planner: str, options: Any, n_joints: int, reason: str, t0: float) -> PlanResult:
+    """A ``FAILED`` result without a path (the planner could not start, e.g. no goal states)."""
+    return PlanResult(path=np.zeros((0, n_joints)), status=Status.FAILED, cost=math.inf, iterations=0,
                       time_s=time.perf_counter() - t0, tree_size=0, reason=reason,
                       planner=planner, options=options_dict(options))
 
@@ -177,11 +180,10 @@ def plan_rrt(problem: Problem, options: RrtOptions | None = None,
     options = options or RrtOptions()
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
-    name = "rrt"
     try:
         goal = make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
     except ValueError as exc:
-        return failed_result(name, options, problem.arm.n_joints, str(exc), t0)
+        return failed_result(PLANNER_NAME, options, problem.arm.n_joints, str(exc), t0)
     si = SpaceInformation(problem, rng, goal)
     tree = SearchTree(si.space, options.metric, capacity=min(options.max_iterations + 1, 1 << 14))
     tree.add(si.start, -1)
@@ -244,6 +246,7 @@ def _result(problem: Problem, options: RrtOptions, tree: SearchTree, iterations:
             status: Status, reason: str, vertex: int = 0) -> PlanResult:
     path = tree.path_to(vertex) if status is Status.SOLVED else np.zeros((0, problem.arm.n_joints))
     cost = path_cost(problem.arm, path, Metric.JOINTS) if len(path) else math.inf
+    log.debug("%s: %s after %d iterations (%s)", PLANNER_NAME, status.value, iterations, reason)
     return PlanResult(path=path, status=status, cost=cost, iterations=iterations,
                       time_s=time.perf_counter() - t0, tree_size=len(tree), reason=reason,
-                      planner="rrt", options=options_dict(options), trees=(tree.to_tree(),))
+                      planner=PLANNER_NAME, options=options_dict(options), trees=(tree.to_tree(),))

@@ -7,8 +7,9 @@
 ``nlp``
     The CasADi/IPOPT smoothing NLP (:mod:`planner.path_nlp`) on the given path.
 ``all`` (default)
-    Shortcutting, then the NLP from its result, then a short shortcut *polish* that drops the
-    waypoints the dense NLP path no longer needs.
+    A quick shortcut pass, then the NLP from its result, then a short shortcut *polish* that
+    drops the waypoints the dense NLP path no longer needs. (The NLP does the real work; a
+    thorough shortcut first would only cost time.)
 ``ompl``
     OMPL's ``PathSimplifier`` through :func:`planner.ompl_backend.simplify_ompl`, for comparison;
     it knows nothing of coverage, so on inspection problems its result is kept only if it
@@ -51,8 +52,14 @@ class SmoothMethod(str, Enum):
     OMPL = "ompl"
 
 
-def _polish_default() -> ShortcutOptions:
-    return ShortcutOptions(max_rounds=40, patience=6, partial_share=0.0, vertex_share=0.5,
+def _quick_shortcut() -> ShortcutOptions:
+    """Greedy passes and a few random rounds: the shortcut pass around the NLP."""
+    return ShortcutOptions(max_rounds=10, patience=3, max_time_s=1.0)
+
+
+def _polish() -> ShortcutOptions:
+    """Greedy passes and a few full shortcuts: drops the NLP path's redundant waypoints."""
+    return ShortcutOptions(max_rounds=10, patience=3, partial_share=0.0, vertex_share=0.5,
                            max_time_s=1.0)
 
 
@@ -67,7 +74,9 @@ class SmoothOptions:
     max_time_s
         Overall wall-clock budget (seconds); each stage also has its own.
     shortcut
-        Options of the shortcut stage.
+        Options of the ``shortcut`` method.
+    pre_nlp
+        Options of the quick shortcut pass before the NLP (``all``).
     nlp
         Options of the NLP stage.
     polish
@@ -81,8 +90,9 @@ class SmoothOptions:
     method: SmoothMethod = SmoothMethod.ALL
     max_time_s: float = 10.0
     shortcut: ShortcutOptions = field(default_factory=ShortcutOptions)
+    pre_nlp: ShortcutOptions = field(default_factory=_quick_shortcut)
     nlp: NlpOptions = field(default_factory=NlpOptions)
-    polish: ShortcutOptions = field(default_factory=_polish_default)
+    polish: ShortcutOptions = field(default_factory=_polish)
     ompl_method: SimplifyMethod = SimplifyMethod.SIMPLIFY_MAX
     ompl_time_s: float = 1.0
 
@@ -380,8 +390,10 @@ def smooth(problem: Problem, path: np.ndarray, options: SmoothOptions | None = N
 
     method = options.method
     if len(path) >= 2:
-        if method in (SmoothMethod.SHORTCUT, SmoothMethod.ALL):
+        if method is SmoothMethod.SHORTCUT:
             run("shortcut", shortcut_fn(options.shortcut))
+        if method is SmoothMethod.ALL:
+            run("shortcut", shortcut_fn(options.pre_nlp))
         if method in (SmoothMethod.NLP, SmoothMethod.ALL) and time.perf_counter() < deadline:
             run("nlp", nlp_fn)
             if stages[-1].kept and time.perf_counter() < deadline:

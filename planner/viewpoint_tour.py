@@ -3,17 +3,18 @@
 The inspection RRT explores blindly and must revisit regions; this planner first chooses where
 to look (after Englot & Hover's redundant roadmaps with set cover and a tour):
 
-1. **Candidates.** For every inspection point, viewing configurations from the viewpoint solver
-   (:mod:`planner.viewpoint`), referenced to the start and then to random valid configurations;
-   plus valid uniform samples. Each candidate's seen set comes from the batch visibility code.
+1. **Candidates.** Valid uniform samples that see something, then, for every point none of them
+   sees, viewing configurations from the viewpoint solver (:mod:`planner.viewpoint`), referenced
+   to the start and then to random valid configurations. Each candidate's seen set comes from
+   the batch visibility code.
 2. **Cover.** Greedy weighted set cover: repeatedly take the candidate with the most uncovered
    points per unit of (estimated) travel from the chosen set, until the target coverage of the
    points that some candidate sees.
 3. **Tour.** Order start + chosen viewpoints to minimise travel (``joints`` metric estimate):
    nearest neighbour, then 2-opt and or-opt moves on the open tour (start fixed).
 4. **Connect.** Consecutive viewpoints are joined by a direct motion when it is valid, else by
-   bidirectional RRT-Connect; a viewpoint that cannot be reached is dropped from the candidates
-   and the cover/tour is redone.
+   bidirectional RRT-Connect; a viewpoint that cannot be reached is skipped and banned, and the
+   next round re-covers the points it would have seen.
 5. **Post-process.** Coverage-preserving shortcutting (:mod:`planner.shortcut`).
 6. **Anytime.** While ``improve_rounds`` and the time budget allow: more candidates, a
    randomised re-cover and re-tour; the best valid path is kept.
@@ -33,7 +34,7 @@ from planner.connect import ConnectOptions, plan_connect
 from planner.metrics import Metric, joints_distance_from_positions, path_cost
 from planner.problem import Goal, Problem
 from planner.result import PlanResult, Status
-from planner.rrt import _check_budgets, options_dict
+from planner.rrt import check_budgets, options_dict
 from planner.shortcut import ShortcutOptions, shortcut_path
 from planner.space import GoalMode, JointSpace
 from planner.viewpoint import ViewpointOptions, get_solver
@@ -43,6 +44,12 @@ log = logging.getLogger(__name__)
 #: Travel added to every candidate's estimated cost in the set cover (workspace units), so a
 #: far candidate seeing many points can beat a near one seeing one.
 COVER_FIXED_COST = 50.0
+
+
+#: Viewpoint-solver options of the tour when none are given: few starts per point (a point that
+#: fails is retried with other references in later rounds; a point nothing can see must not
+#: eat the budget). No time cap binds in practice, so runs depend on the seed only.
+TOUR_VIEWPOINT = ViewpointOptions(max_starts=3, max_time_s=5.0)
 
 
 @dataclass(frozen=True)
@@ -74,7 +81,7 @@ class TourOptions:
     smooth_time_s
         Budget of one shortcutting pass (seconds).
     viewpoint
-        Viewpoint-solver options; ``None``: the solver defaults.
+        Viewpoint-solver options; ``None``: :data:`TOUR_VIEWPOINT`.
     """
 
     max_time_s: float = 10.0
@@ -91,7 +98,7 @@ class TourOptions:
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        _check_budgets(self.max_time_s, self.max_iterations)
+        check_budgets(self.max_time_s, self.max_iterations)
         if self.coverage is not None and not 0.0 < self.coverage <= 1.0:
             raise ValueError(f"coverage must be in (0, 1], got {self.coverage}")
         for name in ("improve_rounds", "ik_per_round", "random_samples"):
@@ -237,7 +244,7 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
     n_pts = vis.n_points
     frac = options.coverage if options.coverage is not None else problem.inspection.coverage
     needed_total = math.ceil(frac * n_pts - 1e-9)
-    solver = get_solver(arm, problem.world, options.viewpoint)
+    solver = get_solver(arm, problem.world, options.viewpoint or TOUR_VIEWPOINT)
     space = JointSpace(arm)
     start = np.asarray(problem.start, dtype=float)
     start_seen = vis.seen(start)
@@ -268,16 +275,16 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
             out = np.vstack((out, qs[problem.validity.is_valid(qs)]))
         return out[:count]
 
-    # round-0 candidates: every point from the start, then from random references
+    # round-0 candidates: uniform samples (cheap, batched), then the viewpoint solver for each
+    # point no candidate sees yet — first referenced to the start, then to random configurations
     pts = np.arange(n_pts)
     unseeable_reasons = {int(i): solver.unreachable_reason(vis.points[i]) for i in pts}
     targets = np.array([i for i in pts if unseeable_reasons[int(i)] is None and not start_seen[i]], dtype=int)
-    add_ik(targets, np.repeat(start[None], len(targets), axis=0))
-    for _ in range(options.ik_per_point - 1):
-        missing = targets[~cand.seen[:, targets].any(axis=0)] if len(cand) else targets
-        extra_targets = targets if len(missing) == 0 else missing
-        add_ik(extra_targets, random_valid(len(extra_targets)))
     add_random(options.random_samples)
+    for k in range(options.ik_per_point):
+        missing = targets[~cand.seen[:, targets].any(axis=0)] if len(cand) else targets
+        refs = np.repeat(start[None], len(missing), axis=0) if k == 0 else random_valid(len(missing))
+        add_ik(missing, refs)
 
     best_path: np.ndarray | None = None
     best_raw_cost = math.inf
@@ -294,21 +301,19 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
         joints = arm.joint_positions(nodes)
         dist = joints_distance_from_positions(joints[:, None], joints[None, :])
         order = _tour(dist)
-        legs = []
-        failed_leg = None
-        for k in range(len(order) - 1):
-            seg = _connect(problem, nodes[order[k]], nodes[order[k + 1]], options, rng, deadline)
+        legs = [start[None]]
+        here = 0  # tour node the path has reached
+        for node in order[1:]:
+            seg = _connect(problem, nodes[here], nodes[node], options, rng, deadline)
             connections += 1
-            if seg is None:
-                failed_leg = order[k + 1]
-                break
+            if seg is None:  # skip it; it is banned, and the next round re-covers its points
+                cand.banned[chosen[node - 1]] = True
+                log.debug("round %d: viewpoint %d unreachable; banned", rounds, chosen[node - 1])
+                continue
             rrt_connections += len(seg) > 2
-            legs.append(seg if k == 0 else seg[1:])
-        if failed_leg is not None:
-            cand.banned[chosen[failed_leg - 1]] = True
-            log.debug("round %d: viewpoint %d unreachable; banned", rounds, chosen[failed_leg - 1])
-            continue
-        raw = np.vstack(legs) if legs else start[None].copy()
+            legs.append(seg[1:])
+            here = node
+        raw = np.vstack(legs)
         raw_cost = path_cost(arm, raw, Metric.JOINTS)
         path = raw
         if options.smooth and len(raw) > 2:
@@ -321,14 +326,17 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
         reached = round(best_cov * n_pts) >= needed_total
         if reached and first_solution_s is None:
             first_solution_s = time.perf_counter() - t0
-        if reached or needed < needed_total:
+        complete = round(cov * n_pts) >= needed  # this tour saw every point its cover promised
+        if reached or (complete and needed < needed_total):
             if improve >= options.improve_rounds:
                 break
             improve += 1
-        # more candidates for the next round
-        if options.ik_per_round:
+        # more candidates for the next round: points no candidate sees first, then random ones
+        if options.ik_per_round and len(targets):
+            missing = targets[~(cand.seen[:, targets] & ~cand.banned[:, None]).any(axis=0)]
+            others = np.setdiff1d(targets, missing)
             count = min(options.ik_per_round, len(targets))
-            pick = rng.choice(targets, size=count, replace=False) if count else np.zeros(0, dtype=int)
+            pick = np.concatenate((rng.permutation(missing), rng.permutation(others)))[:count]
             add_ik(pick, random_valid(len(pick)))
         add_random(options.random_samples)
 

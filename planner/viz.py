@@ -33,7 +33,7 @@ import numpy as np
 
 from planner.arm import Arm
 from planner.errors import InputError
-from planner.metrics import interpolate
+from planner.metrics import Metric, interpolate, path_cost
 from planner.problem import Problem
 from planner.result import PlanResult, Tree
 
@@ -45,15 +45,16 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 #: Okabe-Ito colours (readable with colour-vision deficiencies and in greyscale print).
 ARM_COLOR = "#0072B2"
 TRACE_COLOR = "#E69F00"
-CONE_COLOR = "#F0E442"
+CONE_COLOR, CONE_EDGE = "#F0E442", "#B8A700"
 SEEN_COLOR = "#009E73"
 UNSEEN_COLOR = "#D55E00"
 GOAL_COLOR = "#CC79A7"
 START_COLOR = "#000000"
 TREE_COLORS = ("#7F7F7F", "#56B4E9")
 OBSTACLE_FACE, OBSTACLE_EDGE = "#BDBDBD", "#424242"
+BASE_COLOR = "#424242"
 #: Every colour of the style (kept exactly in GIF palettes).
-STYLE_COLORS = (ARM_COLOR, TRACE_COLOR, CONE_COLOR, SEEN_COLOR, UNSEEN_COLOR, GOAL_COLOR,
+STYLE_COLORS = (ARM_COLOR, TRACE_COLOR, CONE_COLOR, CONE_EDGE, SEEN_COLOR, UNSEEN_COLOR, GOAL_COLOR,
                 START_COLOR, *TREE_COLORS, OBSTACLE_FACE, OBSTACLE_EDGE, "#FFFFFF")
 #: Colours of the series in experiment plots, one per setting (cycled).
 SERIES_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
@@ -68,8 +69,9 @@ TREE_MARKER_BUDGET = 2000.0
 TREE_MARKER_RANGE = (1.0, 9.0)
 #: Number of ghost arms :func:`draw_path` draws between the start and the end.
 DEFAULT_GHOSTS = 4
-#: Spacing of the samples of a drawn end-effector trace (workspace units of arm motion).
-TRACE_SPACING = 1.0
+#: Spacing of the samples of a drawn end-effector trace (arm motion, as a fraction of the
+#: world's diagonal: worlds come in any units).
+TRACE_SPACING = 0.0025
 #: Most samples in a drawn end-effector trace.
 TRACE_MAX_SAMPLES = 4000
 
@@ -78,9 +80,10 @@ PNG_DPI = 150
 PNG_SIZE = (6.0, 6.4)
 #: Size of each experiment plot (inches).
 EXPERIMENT_PLOT_SIZE = (5.0, 4.2)
-#: Animation defaults: frames per second, workspace motion between frames, frame cap, size.
+#: Animation defaults: frames per second, arm motion between frames (fraction of the world's
+#: diagonal), frame cap, resolution (dots per inch) and size (inches).
 GIF_FPS = 20
-GIF_SPACING = 4.0
+GIF_SPACING = 0.01
 GIF_MAX_FRAMES = 120
 GIF_DPI = 80
 GIF_SIZE = (5.0, 5.0)
@@ -213,6 +216,12 @@ def first_seen(problem: Problem, path: np.ndarray, frames: MotionFrames) -> Firs
     return FirstSeen(waypoint=first[: len(path)].min(axis=0), motion=first.min(axis=0))
 
 
+def world_diagonal(problem: Problem) -> float:
+    """Length of the diagonal of the world bounds (workspace units): the scale of a picture."""
+    width, height = problem.world.size
+    return math.hypot(width, height)
+
+
 # ---------------------------------------------------------------------- drawing onto an Axes
 def style_axes(ax: Axes, problem: Problem) -> None:
     """Equal aspect, the world bounds plus a margin as limits, labelled axes."""
@@ -317,7 +326,7 @@ class ArmDrawing:
         self.cone = None
         if camera:
             self.cone = Wedge((0.0, 0.0), cone_radius, 0.0, 1.0, facecolor=CONE_COLOR,
-                              edgecolor="#B8A700", linewidth=0.6, alpha=0.45, zorder=zorder - 0.5)
+                              edgecolor=CONE_EDGE, linewidth=0.6, alpha=0.45, zorder=zorder - 0.5)
             ax.add_patch(self.cone)
             if clip_box is not None:
                 xmin, ymin, xmax, ymax = clip_box
@@ -418,7 +427,8 @@ def draw_path(ax: Axes, problem: Problem, path: np.ndarray, *, ghosts: int = DEF
     dict
         ``"trace"`` (a line), ``"ghosts"`` (list of :class:`ArmDrawing`), ``"end"`` (one).
     """
-    frames = motion_frames(problem, path, TRACE_SPACING, TRACE_MAX_SAMPLES)
+    frames = motion_frames(problem, path, TRACE_SPACING * world_diagonal(problem),
+                           TRACE_MAX_SAMPLES)
     ee = problem.arm.end_effector(frames.configs)
     (trace,) = ax.plot(ee[:, 0], ee[:, 1], color=color, linewidth=1.6, zorder=4, label=label)
     drawn = []
@@ -450,7 +460,7 @@ def draw_start_goal(ax: Axes, problem: Problem, *, start_arm: bool = True,
     ee = arm.end_effector(problem.start)
     out.extend(ax.plot(*ee, linestyle="none", marker="o", markersize=6, color=START_COLOR,
                        markeredgecolor="white", zorder=7, label="start"))
-    out.extend(ax.plot(*arm.base, linestyle="none", marker="s", markersize=6, color="#424242",
+    out.extend(ax.plot(*arm.base, linestyle="none", marker="s", markersize=6, color=BASE_COLOR,
                        zorder=7))
     goal = problem.goal
     if goal is not None:
@@ -493,10 +503,14 @@ def add_legend(ax: Axes, problem: Problem, states: np.ndarray | None = None, nco
 
 
 def plan_title(problem: Problem, result: PlanResult, coverage: float | None) -> str:
-    """One-line figure title: problem, planner, outcome, cost, time (and coverage)."""
+    """One-line figure title: problem, planner, outcome, cost, time (and coverage).
+
+    The cost is recomputed from the path (joints metric), not taken from the planner.
+    """
     parts = [f"{problem.name}: {result.planner or 'planner'}", result.status.value]
     if len(result.path) > 1:
-        parts.append(f"cost {result.cost:.0f}")
+        cost = path_cost(problem.arm, result.path, Metric.JOINTS)
+        parts.append(f"cost {cost:.0f}" if cost >= 1000 else f"cost {cost:.4g}")
     parts.append(f"{result.time_s:.2f} s")
     if coverage is not None:
         parts.append(f"coverage {coverage:.0%}")
@@ -631,7 +645,8 @@ def plan_figure(problem: Problem, result: PlanResult, *, tree_edges: bool = Fals
     if problem.n_points:
         states = np.zeros(problem.n_points, np.int8)
         if has_path:
-            frames = motion_frames(problem, path, TRACE_SPACING, TRACE_MAX_SAMPLES)
+            frames = motion_frames(problem, path, TRACE_SPACING * world_diagonal(problem),
+                                   TRACE_MAX_SAMPLES)
             states = first_seen(problem, path, frames).states(frames.s[-1])
         # the checker's coverage: points seen from some waypoint
         coverage = float((states == PointState.AT_WAYPOINT).mean())
@@ -754,12 +769,12 @@ def _write_gif(anim: _Animation, out_path: Path, fps: float) -> None:
 
 
 def save_animation(problem: Problem, path: np.ndarray, out_path: str | Path, *,
-                   fps: float = GIF_FPS, spacing: float = GIF_SPACING,
+                   fps: float = GIF_FPS, spacing: float | None = None,
                    max_frames: int = GIF_MAX_FRAMES, dpi: float = GIF_DPI) -> int:
     """Write an animation of the interpolated motion along ``path`` atomically.
 
     Frames are evenly spaced in workspace motion (:func:`motion_frames`, at most ``max_frames``
-    of them, ``spacing`` units apart when that fits). Each frame shows the arm with its camera
+    of them, ``spacing`` apart when that fits). Each frame shows the arm with its camera
     cone and the end-effector trace so far. Inspection points change colour when first seen
     (:func:`first_seen`, :class:`PointState`): a ring once the camera has swept over them, filled
     once a waypoint passed so far sees them (what the checker's coverage counts, and the count
@@ -774,7 +789,8 @@ def save_animation(problem: Problem, path: np.ndarray, out_path: str | Path, *,
     fps
         Frames per second.
     spacing, max_frames
-        Workspace motion between frames (units) and the most frames written.
+        Arm motion between frames (workspace units; default :data:`GIF_SPACING` of the world's
+        diagonal) and the most frames written.
     dpi
         Pixels per inch of the :data:`GIF_SIZE` figure.
 
@@ -792,6 +808,8 @@ def save_animation(problem: Problem, path: np.ndarray, out_path: str | Path, *,
         raise ValueError(f"fps must be positive, got {fps}")
     suffix = _check_animation_target(out_path)
     path = problem.arm.check_config_shape(path)
+    if spacing is None:
+        spacing = GIF_SPACING * world_diagonal(problem)
     anim = _Animation(problem, path, motion_frames(problem, path, spacing, max_frames), dpi)
     with atomic_output(out_path) as tmp:
         if suffix == ".gif":

@@ -28,8 +28,6 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from planner.pathcheck import check_path
 from planner.planners import run_planner
 from planner.problem import Problem, load_problem
@@ -50,7 +48,7 @@ BASELINE = "rrt E2 gb 0.05"
 DEFAULT_TARGET_S = 1.0
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _problem(path: str) -> Problem:
     return load_problem(path)
 
@@ -75,7 +73,7 @@ def run_one(task: tuple[str, str, int, float]) -> dict[str, Any]:
     return record
 
 
-def summarise(records: list[dict[str, Any]], limit: float) -> list[dict[str, Any]]:
+def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per (problem file, setting)."""
     rows = []
     keys = sorted({(r["file"], r["setting"]) for r in records},
@@ -107,7 +105,7 @@ def table(rows: Iterable[dict[str, Any]], limit: float) -> str:
     """A Markdown table of :func:`summarise` rows."""
     head = (f"| problem | setting | success ≤ {limit:g} s | < 1 s | median s | mean s | max s | "
             "median CPU s | ratio | median cost | mean cost | median iters |")
-    lines = [head, "|" + "---|" * head.count("|")[:-1] if False else "|" + "---|" * (head.count("|") - 1)]
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         lines.append(
             f"| {r['problem']} | {r['setting']} | {r['success']}/{r['runs']}"
@@ -148,11 +146,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.seeds} seeds, time limit {args.time_limit:g} s, {args.workers} worker(s), "
           f"{time.perf_counter() - t0:.0f} s in all; load average {load0[0]:.1f} at the start, "
           f"{load1[0]:.1f} at the end ({os.cpu_count()} cores)")
-    print(table(summarise(records, args.time_limit), args.time_limit))
+    print(table(summarise(records), args.time_limit))
     bad = [r for r in records if r["valid"] is False or r["goal_reached"] is False]
     return 1 if bad else 0
 
 
 if __name__ == "__main__":
-    np.seterr(all="ignore")
     sys.exit(main())

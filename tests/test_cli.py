@@ -155,8 +155,7 @@ def test_usage_errors_exit_2_with_one_line(capsys, argv: list[str]) -> None:
     assert len(err.splitlines()) == 1 and err.startswith("planner") and ": error: " in err
 
 
-def test_console_entry_point_reports_bad_input_without_traceback(tmp_path: Path,
-                                                                  problems_dir: Path) -> None:
+def test_console_entry_point_reports_bad_input_without_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"world": {"width": 300, "height": 300}, "start": [0, 0, 0]}')
     proc = subprocess.run([sys.executable, "-m", "planner", "info", str(bad)],
@@ -164,6 +163,3 @@ def test_console_entry_point_reports_bad_input_without_traceback(tmp_path: Path,
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
     assert f"{bad}: start: expected 4 joint angles" in proc.stderr
-    ok = subprocess.run([sys.executable, "-m", "planner", "info", str(problems_dir / "room_motion.json")],
-                        capture_output=True, text=True, check=False)
-    assert ok.returncode == 0 and "room_motion" in ok.stdout

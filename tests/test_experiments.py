@@ -229,3 +229,13 @@ def test_cli_bench_refuses_two_problems_with_one_name(tmp_path: Path, capsys, ro
     copy.write_text(Path(room_motion.source).read_text())  # same "name" field inside
     code = main(["bench", str(room_motion.source), str(copy), "--out", str(tmp_path / "o")])
     assert code == 2 and "same name 'room_motion'" in capsys.readouterr().err
+
+
+def test_cli_bench_out_must_be_a_folder(tmp_path: Path, capsys, room_motion) -> None:
+    from planner.cli import main
+
+    not_a_dir = tmp_path / "file.txt"
+    not_a_dir.write_text("keep me")
+    code = main(["bench", str(room_motion.source), "--out", str(not_a_dir)])
+    assert code == 2 and "is not a folder" in capsys.readouterr().err
+    assert not_a_dir.read_text() == "keep me"

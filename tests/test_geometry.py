@@ -81,14 +81,14 @@ def test_segments_intersect_agrees_with_shapely(p1, p2, q1, q2) -> None:
     # skip only near-touching pairs, where the truth is ambiguous in floating point
     s = [P(v, dtype=float)[None] for v in (p1, p2, q1, q2)]
     assume(not near_touch(*s))
-    assume(p1 != p2 and q1 != q2)
+    assume(min(np.hypot(*np.subtract(p1, p2)), np.hypot(*np.subtract(q1, q2))) > NEAR)
     truth = LineString([p1, p2]).intersects(LineString([q1, q2]))
     assert bool(segments_intersect(P(p1), P(p2), P(q1), P(q2))) is truth
 
 
 @given(p=point, a=point, b=point)
 def test_point_segment_distance_agrees_with_shapely(p, a, b) -> None:
-    assume(a != b)
+    assume(np.hypot(a[0] - b[0], a[1] - b[1]) > NEAR)  # shapely fails on sub-1e-100 segments
     truth = Point(p).distance(LineString([a, b]))
     assert np.sqrt(point_segment_dist2(P(p), P(a), P(b))) == pytest.approx(truth, rel=1e-9, abs=1e-9)
 
@@ -97,7 +97,7 @@ def test_point_segment_distance_agrees_with_shapely(p, a, b) -> None:
 def test_segment_distance_agrees_with_shapely(p1, p2, q1, q2) -> None:
     s = [P(v, dtype=float)[None] for v in (p1, p2, q1, q2)]
     assume(not near_touch(*s))
-    assume(p1 != p2 and q1 != q2)
+    assume(min(np.hypot(*np.subtract(p1, p2)), np.hypot(*np.subtract(q1, q2))) > NEAR)
     truth = LineString([p1, p2]).distance(LineString([q1, q2]))
     got = segment_segment_dist(P(p1), P(p2), P(q1), P(q2))
     assert got == pytest.approx(truth, rel=1e-9, abs=1e-9)

@@ -33,6 +33,15 @@ def test_kinds_and_names() -> None:
         _ = PlannerKind.RRT.ompl_name
 
 
+def test_ompl_kinds_match_the_backend() -> None:
+    backend = pytest.importorskip("planner.ompl_backend")
+    ours = {k.ompl_name for k in PlannerKind if k.is_ompl}
+    assert ours == {p.value for p in backend.OmplPlanner}
+    opts = make_options("ompl:RRT", {"range": 2, "goal_bias": 0.2})
+    assert opts.planner is backend.OmplPlanner.RRT and opts.range == 2.0
+    assert "planner" not in option_names("ompl:RRT")
+
+
 def test_make_options_builds_the_dataclass_and_converts_strings() -> None:
     opts = make_options("rrt", {"extend": "e1", "step": 1, "goal_bias": 0.2})
     assert isinstance(opts, RrtOptions)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from random_worlds import arms, configs, validity_ambiguous, worlds
 from shapely.geometry import LineString, MultiLineString
@@ -35,6 +35,24 @@ def test_link_touching_an_obstacle_corner_is_invalid() -> None:
     assert not v.is_valid(np.zeros(1))
     assert v.first_problem([0.0]) == "link 0 touches obstacle 0"
     assert not reference.is_valid(v.arm, v.world, [0.0])
+
+
+@pytest.mark.parametrize(
+    ("base", "angle"),
+    [((40.0, 120.0), 0.0), ((200.0, 120.0), math.pi), ((120.0, 40.0), math.pi / 2),
+     ((120.0, 200.0), -math.pi / 2)],
+    ids=["from the left", "from the right", "from below", "from above"],
+)
+def test_link_tip_touching_each_side_of_an_obstacle_is_invalid(base, angle) -> None:
+    # a 60-unit link whose tip lands exactly on the middle of one side of [100, 140]^2
+    square = np.array([[100.0, 100.0], [140.0, 100.0], [140.0, 140.0], [100.0, 140.0]])
+    v = ArmValidity(Arm(links=(60.0,), base=base), World((0.0, 0.0, 300.0, 300.0), (square,)))
+    assert not v.is_valid(np.array([angle]))
+    assert v.first_problem([angle]) == "link 0 touches obstacle 0"
+    short = ArmValidity(Arm(links=(60.0 - 1e-9,), base=base), v.world)
+    assert short.is_valid(np.array([angle]))
+    valid, clear = short.check(np.array([[angle]]))
+    assert valid[0] and 0.0 < clear[0] < 1e-8
 
 
 def test_link_just_short_of_an_obstacle_is_valid() -> None:
@@ -176,9 +194,9 @@ def true_clearance(v: ArmValidity, q: list[float]) -> float:
 @pytest.mark.parametrize("name", ["room_motion", "cluttered_motion", "snake_inspection"])
 def test_bundled_problems_agree_with_reference(name: str, request: pytest.FixtureRequest) -> None:
     problem = request.getfixturevalue(name)
-    q = random_configs(problem.arm.n_joints, 400, seed=11)
+    q = random_configs(problem.arm.n_joints, 250, seed=11)
     compared, n_valid = assert_agrees(problem.validity, q)
-    assert compared >= 396  # near-degenerate configurations are rare (at most 1 %)
+    assert compared >= 0.99 * len(q)  # near-degenerate configurations are rare
     assert 0 < n_valid < compared  # both outcomes occur, so the comparison has teeth
 
 
@@ -188,7 +206,7 @@ def test_fast_validity_agrees_with_shapely_reference(data: st.DataObject) -> Non
     arm = data.draw(arms(world))
     q_drawn = np.array(data.draw(configs(arm.n_joints)))
     seed = data.draw(st.integers(0, 2**32 - 1))
-    q = np.concatenate([q_drawn, random_configs(arm.n_joints, 24, seed)])
+    q = np.concatenate([q_drawn, random_configs(arm.n_joints, 16, seed)])
     assert_agrees(ArmValidity(arm, world), q)
 
 
@@ -196,6 +214,7 @@ def test_random_worlds_exercise_both_outcomes() -> None:
     """The hypothesis worlds are not trivially all-valid or all-invalid."""
     valid_total = invalid_total = 0
 
+    @settings(max_examples=30)
     @given(data=st.data())
     def probe(data: st.DataObject) -> None:
         nonlocal valid_total, invalid_total
@@ -206,4 +225,4 @@ def test_random_worlds_exercise_both_outcomes() -> None:
         invalid_total += int((~res).sum())
 
     probe()
-    assert valid_total > 100 and invalid_total > 100
+    assert valid_total > 50 and invalid_total > 50

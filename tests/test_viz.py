@@ -90,7 +90,7 @@ def test_frames_follow_the_shortest_arc(room_motion: Problem) -> None:
 
 # ---------------------------------------------------------------------- points seen
 def test_points_change_colour_when_first_seen(room_inspection: Problem) -> None:
-    fr = viz.motion_frames(room_inspection, SWEEP_PATH, viz.GIF_SPACING)
+    fr = viz.motion_frames(room_inspection, SWEEP_PATH, 4.0)
     first = viz.first_seen(room_inspection, SWEEP_PATH, fr)
     states = first.states(fr.s)
     assert states.shape == (len(fr), room_inspection.n_points)
@@ -244,3 +244,21 @@ def test_importing_viz_does_not_import_matplotlib() -> None:
     code = "import sys, planner.viz; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_default_spacing_scales_with_the_world(tmp_path: Path, room_motion: Problem) -> None:
+    from planner.problem import problem_from_dict, problem_to_dict
+
+    data = problem_to_dict(room_motion)
+    scale = 0.01
+    data["world"]["bounds"] = [v * scale for v in data["world"]["bounds"]]
+    data["world"]["obstacles"] = [[[x * scale, y * scale] for x, y in ring]
+                                  for ring in data["world"]["obstacles"]]
+    data["robot"]["links"] = [v * scale for v in data["robot"]["links"]]
+    data["robot"]["range"] *= scale
+    data["goal"]["tolerance"] *= scale
+    small = problem_from_dict(data)
+    path = SWEEP_PATH[:3]
+    big_n = viz.save_animation(room_motion, path, tmp_path / "big.gif", max_frames=500, dpi=12)
+    small_n = viz.save_animation(small, path, tmp_path / "small.gif", max_frames=500, dpi=12)
+    assert small_n == big_n > 20
