@@ -12,6 +12,7 @@ import logging
 import math
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,11 @@ from planner.errors import InputError
 from planner.pathcheck import check_path
 from planner.pathio import read_path
 from planner.problem import load_problem
+
+if TYPE_CHECKING:
+    from planner.problem import Problem
+    from planner.result import PlanResult
+    from planner.smoothing import SmoothReport
 
 log = logging.getLogger("planner")
 
@@ -170,14 +176,23 @@ def cmd_plan(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise InputError("command line", "", str(exc)) from None
     result = run_planner(problem, kind, options, args.seed)
+    raw_cost, smoothed = result.cost, None
+    if not args.no_smooth and len(result.path) >= 2:
+        result, smoothed = _smooth_result(problem, result, args.seed)
     parts = [f"{kind.value}: {result.status.value} in {result.time_s:.3f} s",
              f"{result.iterations} iterations", f"{result.tree_size} vertices"]
     if len(result.path):
         parts += [f"{len(result.path)} waypoints", f"cost {result.cost:.1f} (joints)"]
+        if smoothed is not None:
+            parts.append(f"raw cost {raw_cost:.1f}, smoothed in {smoothed.time_s:.2f} s")
     else:
         parts.append(result.reason)
     if args.output is not None:
-        write_json_atomic(args.output, path_file_data(result, args.seed))
+        data = path_file_data(result, args.seed)
+        if smoothed is not None:
+            data.update(raw_cost=raw_cost, smooth_time_s=smoothed.time_s,
+                        smoothing=smoothed.to_dict(timings=False))
+        write_json_atomic(args.output, data)
         parts.append(f"-> {args.output}")
     print(", ".join(parts))
     if args.plot is not None or args.gif is not None:
@@ -222,6 +237,9 @@ def _add_plan_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=float, metavar="S", help="planning time budget, seconds (default 10)")
     p.add_argument("--max-iterations", type=int, metavar="N", help="planning iteration budget")
     p.add_argument("-o", "--output", metavar="PATH.json", help="write the path file here (atomically)")
+    p.add_argument("--no-smooth", action="store_true",
+                   help="skip the post-processing (by default the path is shortened by `planner smooth`'s "
+                   "default method; the path file keeps the planner's cost as raw_cost)")
     p.add_argument("--plot", metavar="PNG", help="write a picture of the world, tree(s) and path")
     p.add_argument("--gif", metavar="GIF", help="write an animation of the motion (.gif, or .mp4 with ffmpeg)")
     p.set_defaults(func=cmd_plan)
@@ -331,6 +349,21 @@ def _add_bench_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if needed)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.set_defaults(func=cmd_bench)
+
+
+def _smooth_result(problem: Problem, result: PlanResult, seed: int) -> tuple[PlanResult, SmoothReport]:
+    """``result`` with its path post-processed (default method, seeded by ``seed``)."""
+    import dataclasses
+
+    from planner.smoothing import smooth
+
+    path, report = smooth(problem, result.path, rng=np.random.default_rng(seed))
+    seen = problem.visibility.seen(path).any(axis=0) if problem.n_points else np.zeros(0, bool)
+    return dataclasses.replace(
+        result, path=path, cost=report.cost_after,
+        coverage=float(seen.mean()) if problem.n_points else result.coverage,
+        seen=tuple(int(i) for i in np.nonzero(seen)[0]) if problem.n_points else result.seen,
+    ), report
 
 
 def cmd_smooth(args: argparse.Namespace) -> int:

@@ -13,8 +13,11 @@ The waypoints ``Q`` (``N x n``, radians) are the decision variables:
   separating line between the piece and the four end points of the link at both waypoints (their
   convex hull holds the swept link up to an arc error that the margin and ``h`` bound);
 * every waypoint keeps its joints inside the world bounds and its non-adjacent links apart;
-* *keepers* — waypoints assigned inspection points — keep seeing them: ``J <= 1 - margin`` with the
-  sight segment clear of every piece within camera range of the point.
+* *keepers* — waypoints assigned inspection points — keep seeing them: the point stays in range
+  and inside the field of view, each with a relative margin (or at least as well inside as the
+  initial guess has it; the ellipse ``J <= 1`` of the viewpoint solver would be stricter than
+  visibility and reject views the path already has), the camera keeps a standoff from the point,
+  and the sight segment stays clear of every piece within camera range of the point.
 
 The NLP is posed in units of the arm's reach (:func:`planner.symbolic.scaled_geometry`). The
 per-step and per-waypoint blocks are single SX functions mapped over the path
@@ -35,17 +38,18 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.arm import wrap_angle
 from planner.metrics import joint_delta, normalise
 from planner.problem import Problem
 from planner.symbolic import (
     ConvexPiece,
+    bearing_offset,
     convex_pieces,
     forward_kinematics,
     link_pairs,
     scaled_geometry,
     separating_line,
     standoff,
-    visibility_cost,
 )
 
 log = logging.getLogger(__name__)
@@ -75,7 +79,8 @@ class NlpOptions:
     goal_margin
         The end effector ends at most ``tolerance - goal_margin`` from the goal (workspace units).
     view_margin
-        Keepers satisfy ``J <= 1 - view_margin`` (dimensionless).
+        Keepers keep their points within ``(1 - view_margin)`` of the camera range and of half the
+        field of view (fraction), or as far inside as the initial guess already is.
     standoff
         Keepers' cameras stay at least this far from their points (workspace units).
     energy_weight
@@ -114,7 +119,7 @@ class NlpOptions:
     max_iter: int = 150
     tol: float = 1e-4
     acceptable_tol: float = 1e-3
-    max_time_s: float = 5.0
+    max_time_s: float = 10.0
 
     def __post_init__(self) -> None:
         for name in ("step", "margin", "max_time_s", "tol", "acceptable_tol", "length_eps", "mu_init"):
@@ -241,9 +246,10 @@ class PathNlp:
             self._goal_row = self._rows_of("goal")
         # keepers
         sight_aux, sight_init = [], []
-        view_margin = ca.MX.sym("view_margin")
-        for w, p in keepers:
-            g_k, aux_k, init_k = self._keeper_block(Q[:, w], p, view_margin, margin)
+        view_limits = ca.MX.sym("view_limits", 2 * len(keepers))
+        for k, (w, p) in enumerate(keepers):
+            g_k, aux_k, init_k = self._keeper_block(Q[:, w], p, view_limits[2 * k], view_limits[2 * k + 1],
+                                                    margin)
             add(g_k, 0.0, math.inf, f"keeper {w} sees point {p}")
             sight_aux.append(aux_k)
             sight_init.append(init_k)
@@ -253,7 +259,7 @@ class PathNlp:
 
         objective = self._objective(Q)
         x = ca.vertcat(*xs)
-        p = ca.vertcat(margin, ca.vec(pair_margin), goal, view_margin)
+        p = ca.vertcat(margin, ca.vec(pair_margin), goal, view_limits)
         self._nx = x.numel()
         self._n_q = n * N
         self._n_step_aux = n_step_aux * (N - 1)
@@ -276,8 +282,7 @@ class PathNlp:
         self._lbg = np.concatenate(lbg)
         self._ubg = np.concatenate(ubg)
         # variable bounds: start fixed per solve; relative joints away from +-pi; limits
-        lo = np.where(np.isfinite(arm.lower), arm.lower, -math.inf)
-        hi = np.where(np.isfinite(arm.upper), arm.upper, math.inf)
+        lo, hi = arm.lower.copy(), arm.upper.copy()
         lo[1:] = np.maximum(lo[1:], -math.pi + FOLD_GUARD)
         hi[1:] = np.minimum(hi[1:], math.pi - FOLD_GUARD)
         self._q_lo, self._q_hi = lo, hi
@@ -359,15 +364,21 @@ class PathNlp:
         fi = ca.Function("waypoint_init", [q], [ca.vertcat(*init) if init else ca.SX(0, 1)])
         return f, fi, 2 * len(pairs)
 
-    def _keeper_block(self, q: ca.MX, point: int, view_margin: ca.MX,
+    def _keeper_block(self, q: ca.MX, point: int, range_limit: ca.MX, angle_limit: ca.MX,
                       margin: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
-        """``J <= 1 - view_margin``, standoff, and the sight segment clear of nearby pieces."""
+        """The point in range (``|ee - p| <= range_limit``, NLP units) and in view (bearing offset
+        within ``+-angle_limit``, radians), the standoff, and the sight segment clear of the
+        pieces near the point."""
         arm = self._arm_s
         target_w = self.problem.inspection.points[point]
         target = target_w / self.scale
         tp = (float(target[0]), float(target[1]))
         pts, heading = forward_kinematics(arm, q)
-        g = [1.0 - view_margin - visibility_cost(arm, pts, heading, tp)]
+        ee = pts[-1]
+        g = [1.0 - (bearing_offset(heading, ee, tp) / angle_limit) ** 2]
+        if arm.range is not None:
+            dx, dy = tp[0] - ee[0], tp[1] - ee[1]
+            g.append(1.0 - (dx * dx + dy * dy) / (range_limit * range_limit))
         stand = self.options.standoff / self.scale
         if stand > 0.0:
             g.append(standoff(pts, tp, stand) / (stand * stand))
@@ -403,6 +414,21 @@ class PathNlp:
         return ca.sum2(L) + self.options.energy_weight * (N - 1) * ca.sum2(E)
 
     # ------------------------------------------------------------------ solving
+    def _view_limits(self, q0: np.ndarray) -> np.ndarray:
+        """Per keeper: range limit (NLP units) and angle limit (radians) for this initial guess."""
+        arm = self.problem.arm
+        keep = 1.0 - self.options.view_margin
+        out = np.empty(2 * len(self.keepers))
+        for k, (w, p) in enumerate(self.keepers):
+            ee = arm.end_effector(q0[w])
+            d = self.problem.inspection.points[p] - ee
+            dist = float(np.hypot(d[0], d[1]))
+            off = abs(float(wrap_angle(math.atan2(d[1], d[0]) - arm.heading(q0[w]))))
+            r = arm.sensor_range
+            out[2 * k] = (min(max(keep * r, dist), r) if math.isfinite(r) else 1.0) / self.scale
+            out[2 * k + 1] = min(max(keep * 0.5 * arm.fov, off), 0.5 * arm.fov)
+        return out
+
     def solve(self, initial: np.ndarray, margin: float | None = None) -> NlpSolution:
         """Smooth the resampled path ``initial`` (``(N, n)``, radians; ``initial[0]`` the start).
 
@@ -418,7 +444,7 @@ class PathNlp:
         problem = self.problem
         arm = problem.arm
         N, n = self.n_waypoints, self.n_joints
-        q0 = unwrap(arm, initial)
+        q0 = unwrap(arm, normalise(arm, initial))   # relative joints in (-pi, pi), joint 0 continuous
         if q0.shape != (N, n):
             raise ValueError(f"expected an initial path of shape {(N, n)}, got {q0.shape}")
         margin = o.margin if margin is None else float(margin)
@@ -428,7 +454,7 @@ class PathNlp:
         pair_margin = np.full(N - 1, m_s)
         pair_margin[0] = min(m_s, 0.5 * float(start_clear[0]) / self.scale)
         goal = (problem.goal.position / self.scale) if self.has_goal else np.zeros(2)
-        params = np.concatenate(([m_s], pair_margin, goal, [o.view_margin]))
+        params = np.concatenate(([m_s], pair_margin, goal, self._view_limits(q0)))
 
         QT = q0.T
         x0 = [QT.ravel(order="F")]

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 
 #: Path-file fields holding wall-clock measurements: the only ones that differ between two
 #: runs with the same seed.
-TIMING_FIELDS = ("time_s",)
+TIMING_FIELDS = ("time_s", "smooth_time_s")
 
 
 def read_path(path: str | Path, n_joints: int) -> np.ndarray:

@@ -38,6 +38,8 @@ log = logging.getLogger(__name__)
 #: A shortcut must shorten the path by more than this (workspace units) to be taken; keeps
 #: round-off from driving endless zero-gain edits.
 MIN_GAIN = 1e-6
+#: Interior states of every candidate motion checked (validity only) before the certified check.
+SCREEN_STATES = 4
 #: Greedy shortcutting tries targets at these offsets ahead, then doubles (waypoints).
 _GREEDY_FIRST_OFFSETS = (2, 3, 4, 6)
 
@@ -75,7 +77,7 @@ class ShortcutOptions:
     partial_share: float = 0.3
     vertex_share: float = 0.3
     greedy: bool = True
-    max_time_s: float = 2.0
+    max_time_s: float = 5.0
 
     def __post_init__(self) -> None:
         if self.max_rounds < 0:
@@ -187,17 +189,15 @@ def _full_candidates(w: _WorkPath, a: np.ndarray, ta: np.ndarray, b: np.ndarray,
 def _partial_candidates(w: _WorkPath, a: np.ndarray, ta: np.ndarray, b: np.ndarray,
                         tb: np.ndarray, joints: np.ndarray) -> _Candidates:
     """Joint-subset shortcuts: joints ``joints[c]`` (mask ``(M, n)``) move straight from ``A``
-    to ``B`` across the waypoints between, timed by the old path's cost; the others keep their
+    to ``B`` across the waypoints between, timed by the path parameter; the others keep their
     old values."""
     arm = w.problem.arm
     A, B = _point_at(w, a, ta), _point_at(w, b, tb)
     runs = []
     for c in range(len(a)):
         inner = w.q[a[c] + 1 : b[c] + 1]                 # old waypoints a+1..b
-        # cost along the old path from A to each inner waypoint, over the cost from A to B
-        along = np.cumsum(np.concatenate(([w.seg[a[c]] * (1.0 - ta[c])], w.seg[a[c] + 1 : b[c]])))
-        total = along[-1] + w.seg[b[c]] * tb[c]
-        s = along / total if total > 0.0 else np.linspace(0.0, 1.0, len(inner) + 2)[1:-1]
+        # timed by the path parameter (segment index + fraction), as the other joints move
+        s = (np.arange(a[c] + 1, b[c] + 1) - (a[c] + ta[c])) / ((b[c] + tb[c]) - (a[c] + ta[c]))
         straight = interpolate(arm, A[c], B[c], s)
         moved = np.where(joints[c], straight, inner)
         run = [A[c][None]] if ta[c] > 0.0 else []
@@ -250,14 +250,29 @@ def _evaluate(w: _WorkPath, cand: _Candidates) -> tuple[np.ndarray, np.ndarray, 
             np.add.at(added, cand.owner(), _seen(problem, cand.new).astype(int))
         needed = w.count > 0
         ok &= ((w.count - removed + added) > 0)[:, needed].all(axis=1)
-    valid = np.zeros(m, dtype=bool)
+    valid = ok.copy()
     live = ok[who]
+    if live.any():
+        # cheap screen first: a colliding sample state condemns its motion for sure
+        a_q, b_q = all_q[src[live]], all_q[dst[live]]
+        screened = _screen(problem, a_q, b_q)
+        np.logical_and.at(valid, who[live], screened)
+        live[live] = screened & valid[who[live]]
     n_checked = int(live.sum())
     if n_checked:
         motion_ok = problem.motion.motions_valid(all_q[src[live]], all_q[dst[live]])
-        valid[ok] = True
         np.logical_and.at(valid, who[live], motion_ok)
     return gain, ok, valid, n_checked
+
+
+def _screen(problem: Problem, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether the motions ``a -> b`` pass a coarse test: :data:`SCREEN_STATES` evenly spaced
+    interior states, checked for validity only (no clearance). ``False`` is final (a state of
+    the motion collides); ``True`` still needs the certified check."""
+    t = np.arange(1, SCREEN_STATES + 1) / (SCREEN_STATES + 1)
+    states = interpolate(problem.arm, a[:, None, :], b[:, None, :], t[None, :])
+    ok = problem.validity.is_valid(states.reshape(-1, a.shape[1]))
+    return ok.reshape(len(a), SCREEN_STATES).all(axis=1)
 
 
 def _apply(w: _WorkPath, cand: _Candidates, chosen: list[int]) -> _WorkPath:

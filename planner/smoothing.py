@@ -5,7 +5,8 @@
 ``shortcut``
     Coverage-preserving shortcutting (:mod:`planner.shortcut`).
 ``nlp``
-    The CasADi/IPOPT smoothing NLP (:mod:`planner.path_nlp`) on the given path.
+    The CasADi/IPOPT smoothing NLP (:mod:`planner.path_nlp`) on the given path, then the polish
+    (see ``all``).
 ``all`` (default)
     A quick shortcut pass, then the NLP from its result, then a short shortcut *polish* that
     drops the waypoints the dense NLP path no longer needs. (The NLP does the real work; a
@@ -54,13 +55,13 @@ class SmoothMethod(str, Enum):
 
 def _quick_shortcut() -> ShortcutOptions:
     """Greedy passes and a few random rounds: the shortcut pass around the NLP."""
-    return ShortcutOptions(max_rounds=10, patience=3, max_time_s=1.0)
+    return ShortcutOptions(max_rounds=10, patience=3, max_time_s=3.0)
 
 
 def _polish() -> ShortcutOptions:
     """Greedy passes and a few full shortcuts: drops the NLP path's redundant waypoints."""
     return ShortcutOptions(max_rounds=10, patience=3, partial_share=0.0, vertex_share=0.5,
-                           max_time_s=1.0)
+                           max_time_s=3.0)
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ class SmoothOptions:
     """
 
     method: SmoothMethod = SmoothMethod.ALL
-    max_time_s: float = 10.0
+    max_time_s: float = 30.0
     shortcut: ShortcutOptions = field(default_factory=ShortcutOptions)
     pre_nlp: ShortcutOptions = field(default_factory=_quick_shortcut)
     nlp: NlpOptions = field(default_factory=NlpOptions)
@@ -182,9 +183,10 @@ class SmoothReport:
             shares[s.name] = shares.get(s.name, 0.0) + (s.gain / total if total > 0.0 else 0.0)
         return shares
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary."""
-        return {
+    def to_dict(self, timings: bool = True) -> dict[str, Any]:
+        """JSON-ready dictionary; ``timings=False`` leaves out every wall-clock figure (times and
+        the stage details, which quote solve times), so equal runs give equal dictionaries."""
+        out: dict[str, Any] = {
             "method": self.method.value,
             "cost_before": self.cost_before,
             "cost_after": self.cost_after,
@@ -194,13 +196,14 @@ class SmoothReport:
             "goal_reached": self.goal_reached,
             "waypoints_before": self.waypoints_before,
             "waypoints_after": self.waypoints_after,
-            "time_s": self.time_s,
-            "stages": [
-                {"name": s.name, "cost_before": s.cost_before, "cost_after": s.cost_after,
-                 "time_s": s.time_s, "kept": s.kept, "detail": s.detail}
-                for s in self.stages
-            ],
+            "stages": [{"name": s.name, "cost_before": s.cost_before, "cost_after": s.cost_after,
+                        "kept": s.kept} for s in self.stages],
         }
+        if timings:
+            out["time_s"] = self.time_s
+            for d, s in zip(out["stages"], self.stages):
+                d.update(time_s=s.time_s, detail=s.detail)
+        return out
 
 
 # ---------------------------------------------------------------------- exact acceptance
@@ -227,7 +230,7 @@ class _Target:
             if not motions.all():
                 return f"motion {int(np.argmin(motions))} is not certified collision-free"
         if p.goal is not None and not bool(p.goal_reached(path[-1])):
-            return "the goal is no longer reached"
+            return "the last waypoint does not reach the goal"
         if self.required.any():
             seen = p.visibility.seen(path).any(axis=0)
             lost = np.nonzero(self.required & ~seen)[0]

@@ -490,19 +490,22 @@ def bounds_constraints(builder: NLPBuilder, world: World, points: Sequence[Point
 
 
 def clear_of_pieces(builder: NLPBuilder, name: str, a_points: Sequence[Point2],
-                    pieces: Sequence[ConvexPiece], margin_a: Expr | Sequence[Expr]) -> None:
+                    pieces: Sequence[ConvexPiece], margin_a: Expr | Sequence[Expr]) -> list[slice]:
     """A separating line between the point set ``a_points`` and each convex piece.
 
     Adds two auxiliary variables per piece (angle, offset) and ``len(a_points) + k`` rows per
     piece of ``k`` vertices. ``margin_a`` (workspace units, one or one per point) is the
-    required distance of the points from the piece.
+    required distance of the points from the piece. Returns the rows of each piece in ``g``
+    (a solver may relax rows that cannot be active by setting their lower bound to ``-inf``).
     """
+    rows = []
     for k, piece in enumerate(pieces):
         aux = builder.auxiliary(f"{name}_piece{k}", 2)
         g, phi0, off0 = separating_line(a_points, piece.vertices, aux[0], aux[1], margin_a, 0.0,
                                         b_axes=piece.outward_normals)
         builder.initialise(aux, [phi0, off0])
-        builder.constrain(g, label=f"{name} vs piece {k}")
+        rows.append(builder.constrain(g, label=f"{name} vs piece {k}"))
+    return rows
 
 
 def clear_of_each_other(builder: NLPBuilder, name: str, a_points: Sequence[Point2],

@@ -34,6 +34,8 @@ CHUNK = 4096
 #: Obstacle edges per broad-phase group (consecutive edges of one ring).
 EDGE_GROUP = 4
 
+Point = tuple[float, float]
+
 
 class ArmValidity:
     """Validity and clearance of configurations of ``arm`` in ``world``.
@@ -75,6 +77,14 @@ class ArmValidity:
         #: Group bounding boxes, each coordinate ``(G, 1)`` to broadcast against links.
         self._glo_x, self._glo_y = ends[..., 0].min(axis=0)[:, None], ends[..., 1].min(axis=0)[:, None]
         self._ghi_x, self._ghi_y = ends[..., 0].max(axis=0)[:, None], ends[..., 1].max(axis=0)[:, None]
+        #: The same groups as plain floats for :meth:`first_problem`: owner, box, edges.
+        self._groups_py: list[tuple[int, float, float, float, float, list[tuple[Point, Point]]]] = []
+        for g in range(slots.shape[1]):
+            edges = [((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+                     for a, b in zip(slot_a[:, g], slot_b[:, g])]
+            box = (float(self._glo_x[g, 0]), float(self._glo_y[g, 0]),
+                   float(self._ghi_x[g, 0]), float(self._ghi_y[g, 0]))
+            self._groups_py.append((int(world.edge_owner[slots[0, g]]), *box, list(dict.fromkeys(edges))))
         self.base_blocked = bool(world.in_obstacle(np.asarray(arm.base)))
         if arm.joint_limits is not None:
             self._lo, self._hi = arm.lower, arm.upper
@@ -235,23 +245,17 @@ class ArmValidity:
             for j in range(i + 2, n):
                 if _seg_hit(pts[i], pts[i + 1], pts[j], pts[j + 1]):
                     return f"links {i} and {j} collide"
-        edges = self._edge_list()
         for j in range(n):
             p0, p1 = pts[j], pts[j + 1]
-            for owner, a, b in edges:
-                if _seg_hit(p0, p1, a, b):
-                    return f"link {j} touches obstacle {owner}"
+            lo_x, hi_x = min(p0[0], p1[0]), max(p0[0], p1[0])
+            lo_y, hi_y = min(p0[1], p1[1]), max(p0[1], p1[1])
+            for owner, g_lo_x, g_lo_y, g_hi_x, g_hi_y, edges in self._groups_py:
+                if lo_x > g_hi_x or hi_x < g_lo_x or lo_y > g_hi_y or hi_y < g_lo_y:
+                    continue  # the same broad phase as the batch test
+                for a, b in edges:
+                    if _seg_hit(p0, p1, a, b):
+                        return f"link {j} touches obstacle {owner}"
         return None
-
-    def _edge_list(self) -> list[tuple[int, tuple[float, float], tuple[float, float]]]:
-        cached = getattr(self, "_edges_py", None)
-        if cached is None:
-            cached = [
-                (int(o), (float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
-                for o, a, b in zip(self.world.edge_owner, self.world.edge_a, self.world.edge_b)
-            ]
-            self._edges_py = cached
-        return cached
 
 
 def _orient(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:

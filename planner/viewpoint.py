@@ -32,7 +32,7 @@ import math
 import time
 import weakref
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
@@ -161,7 +161,7 @@ class ViewpointOptions:
     gd_iterations: int = 200
     pool_size: int = DEFAULT_POOL_SIZE
     pool_seed: int = 0
-    ipopt_options: tuple[tuple[str, Any], ...] = ()
+    ipopt_options: tuple[tuple[str, Any], ...] = (("mu_strategy", "adaptive"),)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", ViewpointMode(self.mode))
@@ -250,6 +250,7 @@ class _Nlp:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
+    sight_rows: list[slice] = field(default_factory=list)
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
 
@@ -332,8 +333,8 @@ class ViewpointSolver:
         for j in range(n):
             near = [p for p in self.pieces if float(p.distance(np.asarray(arm.base))) <= radii[j + 1] + c]
             clear_of_pieces(b, f"link{j}", [pts[j], pts[j + 1]], near, c)
-        for k, piece in enumerate(self.pieces):
-            clear_of_pieces(b, f"sight{k}", [pts[-1], target], [piece], [c, target_margin[k]])
+        sight_rows = [clear_of_pieces(b, f"sight{k}", [pts[-1], target], [piece], [c, target_margin[k]])[0]
+                      for k, piece in enumerate(self.pieces)]
         for i, j in link_pairs(n):
             clear_of_each_other(b, f"links{i}_{j}", [pts[i], pts[i + 1]], [pts[j], pts[j + 1]], c)
         if arm.self_occlusion:
@@ -361,7 +362,8 @@ class ViewpointSolver:
         init = b.init_function()
         if o.symbolics is not Symbolics.SX:
             init = init.expand()
-        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
+        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg,
+                    sight_rows=sight_rows)
 
     # ------------------------------------------------------------------ solving
     def unreachable_reason(self, target: np.ndarray) -> str | None:
@@ -429,7 +431,7 @@ class ViewpointSolver:
             if self._nlp is None:
                 q, its = self._descend(start, target)
             else:
-                ref = q_ref if (q_ref is not None and not getattr(self, "_ref_start", False)) else start
+                ref = q_ref if q_ref is not None else start
                 q, its, status = self._run_nlp(start, target_s, ref, margin, target_margins)
             iterations += its
             q = normalise(self.arm, q)
@@ -518,8 +520,15 @@ class ViewpointSolver:
 
     def _starts(self, target: np.ndarray, q_ref: np.ndarray | None,
                 rng: np.random.Generator) -> Iterator[np.ndarray]:
-        """Starts in order: the constructive ones (:meth:`ranked_starts`), then random valid ones."""
-        yield from self.ranked_starts(target, self.options.max_starts, q_ref)
+        """Starts in order: the constructive ones (:meth:`ranked_starts`), then random valid ones.
+
+        The gradient-descent baseline starts, as the seed did, from the reference itself.
+        """
+        if self._nlp is None:
+            if q_ref is not None:
+                yield q_ref
+        else:
+            yield from self.ranked_starts(target, self.options.max_starts, q_ref)
         while True:
             q = self.random_valid(rng, 1)
             if len(q) == 0:

@@ -10,15 +10,191 @@ A point ``p`` is seen from a configuration when
 * with ``self_occlusion`` on, the sight segment also touches no link but the last one.
 
 A point exactly at the end effector counts as seen.
+
+Speed
+-----
+The occlusion test dominates with many points and obstacle edges, so it is screened before it
+is run. Per call, for every configuration, each possible occluder (obstacle edge, and with
+self-occlusion every link but the last) gets the interval of bearings it covers as seen from
+the camera, widened by :data:`BEARING_SLACK`, entered in a table of :data:`BEARING_BINS`
+bearing bins as bitsets over the occluders. A sight segment can touch an occluder only if its
+bearing lies in that interval, and — for obstacle edges — only if its two ends are not strictly
+on the same side of the edge's line; the sides of the inspection points do not depend on the
+configuration and are computed once, at construction. The few (sight segment, occluder) pairs
+left get the exact test of :func:`planner.geometry.segments_intersect` on the same numbers as
+before, so the answers are exactly those of testing every sight segment against every
+occluder (closed segments: touching and collinear overlap block). The screen never drops a
+touching pair: the slack is far above the rounding of the bearings, occluders closer to the
+camera than :data:`NEAR_FRACTION` of the world's scale cover every bearing, and a side counts
+as strict only when its magnitude exceeds :data:`SIDE_CERTAIN`.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planner.arm import Arm, wrap_angle
-from planner.geometry import segments_intersect
+from planner.geometry import cross, point_segment_dist2, segments_intersect
 from planner.world import World
+
+#: Bearing bins around the camera in the per-configuration occluder table.
+BEARING_BINS = 64
+#: Slack added on both sides of an occluder's bearing interval (radians): far above the
+#: rounding error of the bearings, below 1e-9 rad for occluders at least ``NEAR_FRACTION``
+#: of the world's scale away.
+BEARING_SLACK = 1e-8
+#: Occluders closer to the camera than this fraction of the world's coordinate scale count as
+#: covering every bearing (their bearing interval is ill-conditioned).
+NEAR_FRACTION = 1e-6
+#: A side value (cross product, squared workspace units) larger in magnitude than this is a
+#: strict side: the product of two such values cannot round to zero, so two same-side ends
+#: certainly fail the exact test's ``d1 * d2 <= 0``.
+SIDE_CERTAIN = 1e-150
+
+#: Below this many (sight segment, occluder) pairs in one call every pair gets the exact test:
+#: the screen's fixed cost (tables for every configuration) would exceed what it saves.
+SCREEN_MIN_TESTS = 8192
+
+#: Bits per bitset word.
+_WORD_BITS = 64
+
+
+def _pack(flags: np.ndarray) -> np.ndarray:
+    """Boolean ``(..., S)`` as bitsets ``(..., W)`` of ``uint64`` words, ``W = ceil(S / 64)``."""
+    s = flags.shape[-1]
+    words = -(-s // _WORD_BITS)
+    padded = np.zeros((*flags.shape[:-1], words * _WORD_BITS), dtype=bool)
+    padded[..., :s] = flags
+    return np.packbits(padded, axis=-1, bitorder="little").view(np.uint64)
+
+
+def _bearing_bin(theta: np.ndarray) -> np.ndarray:
+    """Bin index in ``[0, BEARING_BINS)`` of bearings in ``[-pi, pi]`` (radians), unclipped above."""
+    return np.floor((theta + math.pi) * (BEARING_BINS / (2.0 * math.pi))).astype(np.int64)
+
+
+class _OcclusionScreen:
+    """Which sight segments touch an occluder: bitset screen, then the exact test.
+
+    Occluders are the obstacle edges, then (with ``self_occlusion``) links ``0 .. n-2``.
+
+    Parameters
+    ----------
+    arm, world
+        The robot and the obstacles.
+    points
+        Inspection points ``(P, 2)`` (workspace units).
+    self_occlusion
+        Whether the links are occluders.
+    """
+
+    def __init__(self, arm: Arm, world: World, points: np.ndarray, self_occlusion: bool) -> None:
+        self.world = world
+        self.points = points
+        self.n_edges = world.n_edges
+        self.n_links = arm.n_joints - 1 if self_occlusion else 0
+        self.n_occluders = self.n_edges + self.n_links
+        a, b = world.edge_a, world.edge_b
+        self._ax, self._ay = a[:, 0], a[:, 1]
+        self._sx, self._sy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+        scale = max(max(abs(v) for v in world.bounds), *world.size)
+        near = NEAR_FRACTION * scale
+        self._near2 = near * near
+        #: Obstacle bounding boxes widened by ``near``: a camera outside all of them is in no obstacle.
+        self._box_lo = np.array([r.min(axis=0) - near for r in world.obstacles]).reshape(-1, 2)
+        self._box_hi = np.array([r.max(axis=0) + near for r in world.obstacles]).reshape(-1, 2)
+        #: Per point: strictly left / right of every edge line (bitsets over the occluders).
+        self._point_left, self._point_right = self._sides(points)
+
+    def _sides(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bitsets ``(K, W)``: points ``(K, 2)`` strictly left / right of each edge line.
+
+        The side is ``segments_intersect``'s own expression (``d1`` for the segment's first
+        end, ``d2`` for its second); link bits stay clear (links are never screened by side).
+        """
+        side = cross(self._sx, self._sy, xy[:, 0, None] - self._ax, xy[:, 1, None] - self._ay)
+        pad = np.zeros((len(xy), self.n_links), dtype=bool)
+        return (_pack(np.hstack((side > SIDE_CERTAIN, pad))),
+                _pack(np.hstack((side < -SIDE_CERTAIN, pad))))
+
+    def _in_obstacle(self, ee: np.ndarray) -> np.ndarray:
+        """``world.in_obstacle(ee)`` for cameras ``(R, 2)``, asked only for those in an obstacle's box."""
+        out = np.zeros(len(ee), dtype=bool)
+        boxed = ((ee[:, None, :] >= self._box_lo) & (ee[:, None, :] <= self._box_hi)).all(axis=2).any(axis=1)
+        if boxed.any():
+            out[boxed] = self.world.in_obstacle(ee[boxed])
+        return out
+
+    def _occluders(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Occluder end points ``(R, S, 2)`` each, for configurations' joint positions ``(R, n + 1, 2)``."""
+        r = len(joints)
+        qa = np.concatenate((np.broadcast_to(self.world.edge_a, (r, self.n_edges, 2)),
+                             joints[:, : self.n_links, :]), axis=1)
+        qb = np.concatenate((np.broadcast_to(self.world.edge_b, (r, self.n_edges, 2)),
+                             joints[:, 1 : self.n_links + 1, :]), axis=1)
+        return qa, qb
+
+    def _bearing_table(self, ee: np.ndarray, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+        """Per configuration and bearing bin, the occluders that may cover it: ``(R, BINS, W)``."""
+        e = ee[:, None, :]
+        ta = np.arctan2(qa[..., 1] - e[..., 1], qa[..., 0] - e[..., 0])
+        tb = np.arctan2(qb[..., 1] - e[..., 1], qb[..., 0] - e[..., 0])
+        span = wrap_angle(tb - ta)  # the occluder covers the shorter arc from ta by span
+        lo = wrap_angle(ta + np.minimum(span, 0.0) - BEARING_SLACK)
+        first = _bearing_bin(lo)
+        extra = _bearing_bin(lo + np.abs(span) + 2.0 * BEARING_SLACK) - first  # bins after the first
+        extra[point_segment_dist2(e, qa, qb) <= self._near2] = BEARING_BINS  # near: every bin
+        # bin m is covered when it lies 0 .. extra bins after the first, counting around the circle
+        m = np.arange(BEARING_BINS, dtype=np.int16)[None, :, None]
+        after = (m - first.astype(np.int16)[:, None, :]) % BEARING_BINS
+        return _pack(after <= np.minimum(extra, BEARING_BINS).astype(np.int16)[:, None, :])
+
+    def blocked(self, joints: np.ndarray, bearing: np.ndarray, bi: np.ndarray,
+                pi: np.ndarray) -> np.ndarray:
+        """Whether the sight segments ``ee[bi[k]] -> points[pi[k]]`` touch an occluder: ``(K,)``.
+
+        ``joints`` are the configurations' joint positions ``(B, n + 1, 2)``, ``bearing`` the
+        bearings ``(K,)`` of the segments (radians) and ``bi`` sorted, as from ``np.nonzero``.
+        Fewer than :data:`SCREEN_MIN_TESTS` segment-occluder pairs are all tested exactly.
+        """
+        ee = joints[:, -1, :]
+        new_row = np.empty(len(bi), dtype=bool)
+        new_row[0], new_row[1:] = True, bi[1:] != bi[:-1]
+        rows = bi[new_row]  # the configurations with candidate segments
+        local = np.cumsum(new_row) - 1  # their index among ``rows``, per segment
+        ee_r = ee[rows]
+        qa, qb = self._occluders(joints[rows])
+        # a segment that meets no edge lies wholly inside or outside each obstacle
+        hit = self._in_obstacle(ee_r)[local] if self.n_edges else np.zeros(len(bi), dtype=bool)
+        if len(bi) * self.n_occluders < SCREEN_MIN_TESTS:
+            e, p = ee[bi, None, :], self.points[pi, None, :]
+            return hit | segments_intersect(e, p, qa[local], qb[local]).any(axis=1)
+        maybe = self._bearing_table(ee_r, qa, qb)[local, np.minimum(_bearing_bin(bearing), BEARING_BINS - 1)]
+        if self.n_edges:
+            left, right = self._sides(ee_r)
+            maybe &= ~((left[local] & self._point_left[pi]) | (right[local] & self._point_right[pi]))
+        cand = np.nonzero(maybe.any(axis=1) & ~hit)[0]
+        if not len(cand):
+            return hit
+        flags = np.unpackbits(maybe[cand].view(np.uint8), axis=1, count=self.n_occluders,
+                              bitorder="little").view(bool)
+
+        def touches(k: np.ndarray, s: np.ndarray) -> np.ndarray:
+            return segments_intersect(ee[bi[k]], self.points[pi[k]], qa[local[k], s], qb[local[k], s])
+
+        # most screened segments do touch their first candidate: test it first, then the others
+        # of the segments it did not block
+        first = flags.argmax(axis=1)
+        touch = touches(cand, first)
+        hit[cand[touch]] = True
+        flags[np.arange(len(cand)), first] = False
+        c, s = np.nonzero(flags[~touch])
+        if len(c):
+            k = cand[~touch][c]
+            hit[k[touches(k, s)]] = True
+        return hit
 
 
 class Visibility:
@@ -42,6 +218,9 @@ class Visibility:
         self.points = np.asarray(points, dtype=float).reshape(-1, 2)
         self.self_occlusion = arm.self_occlusion if self_occlusion is None else self_occlusion
         self._buried = world.in_obstacle(self.points) if len(self.points) else np.zeros(0, bool)
+        occluders = world.n_edges or (self.self_occlusion and arm.n_joints > 1)
+        self._screen = (_OcclusionScreen(arm, world, self.points, self.self_occlusion)
+                        if occluders and len(self.points) else None)
 
     @property
     def n_points(self) -> int:
@@ -59,24 +238,19 @@ class Visibility:
     def seen_from(self, joints: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """As :meth:`seen`, from precomputed joint positions ``(B, n + 1, 2)`` and headings ``(B,)``."""
         ee = joints[:, -1, :]
-        d = self.points[None, :, :] - ee[:, None, :]
-        dist2 = (d * d).sum(axis=-1)
+        dx = self.points[None, :, 0] - ee[:, 0, None]
+        dy = self.points[None, :, 1] - ee[:, 1, None]
+        dist2 = dx * dx + dy * dy
         r = self.arm.sensor_range
         cand = dist2 <= r * r
-        bearing = np.arctan2(d[..., 1], d[..., 0])
+        bearing = np.arctan2(dy, dx)
         off = np.abs(wrap_angle(bearing - heading[:, None]))
         cand &= (off <= 0.5 * self.arm.fov) | (dist2 == 0.0)
         cand &= ~self._buried[None, :]
         bi, pi = np.nonzero(cand)
-        if len(bi) and self.world.n_edges:
-            blocked = self.world.segments_blocked(ee[bi], self.points[pi])
+        if len(bi) and self._screen is not None:
+            blocked = self._screen.blocked(joints, bearing[bi, pi], bi, pi)
             cand[bi[blocked], pi[blocked]] = False
-            keep = ~blocked
-            bi, pi = bi[keep], pi[keep]
-        if len(bi) and self.self_occlusion and joints.shape[1] > 2:
-            a, b = joints[bi, :-2, :], joints[bi, 1:-1, :]
-            hit = segments_intersect(ee[bi, None, :], self.points[pi, None, :], a, b).any(axis=1)
-            cand[bi[hit], pi[hit]] = False
         return cand
 
     def coverage(self, configs: np.ndarray) -> tuple[float, np.ndarray]:

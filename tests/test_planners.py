@@ -172,8 +172,8 @@ def test_cli_plan_refuses_to_overwrite_the_problem(tmp_path: Path, capsys) -> No
     assert problem.read_text() == before
 
 
-def test_cli_plan_problem_without_goal_exits_2(capsys) -> None:
-    assert main(["plan", str(REPO / "problems" / "room_inspection.json")]) == 2
+def test_cli_plan_motion_planner_without_goal_exits_2(capsys) -> None:
+    assert main(["plan", str(REPO / "problems" / "room_inspection.json"), "--planner", "rrt-connect"]) == 2
     assert "goal" in capsys.readouterr().err
 
 
