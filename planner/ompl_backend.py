@@ -500,7 +500,8 @@ def plan_ompl(problem: Problem, options: OmplOptions | None = None,
         ``SOLVED`` with an exact solution, whose path starts at ``problem.start`` itself and
         whose ``cost`` is its joints-metric length; ``TIMEOUT`` when a budget ran out first;
         ``FAILED`` otherwise (no goal states, the planner gave up). ``time_s`` covers
-        everything but extracting the trees for pictures. ``extra`` holds OMPL's seed and
+        everything but extracting the trees for pictures; ``tree_size`` counts every vertex
+        of OMPL's planner data (``trees`` leave out isolated samples). ``extra`` holds OMPL's seed and
         status, motion-check counts and, when simplified, the raw cost.
     """
     options = options or OmplOptions()
@@ -514,13 +515,14 @@ def plan_ompl(problem: Problem, options: OmplOptions | None = None,
 
 @dataclass
 class _Outcome:
-    """What :func:`_plan` learnt, before it becomes a :class:`PlanResult`."""
+    """What :func:`_solve` learnt, before it becomes a :class:`PlanResult`."""
 
     status: Status
     reason: str
     path: np.ndarray | None = None
     iterations: int = 0
     time_s: float = 0.0
+    tree_size: int = 0
     trees: tuple[Tree, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -533,7 +535,7 @@ def _plan(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: 
         path=path, status=out.status,
         cost=path_cost(problem.arm, path, Metric.JOINTS) if len(path) else math.inf,
         iterations=out.iterations, time_s=out.time_s or time.perf_counter() - t0,
-        tree_size=sum(len(t) for t in out.trees), reason=out.reason,
+        tree_size=out.tree_size, reason=out.reason,
         planner=f"ompl:{options.planner.value}", options=options.to_dict(), trees=out.trees,
         extra=out.extra)
 
@@ -581,9 +583,10 @@ def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0:
     else:
         out.reason = f"OMPL gave up: {status.asString()}"
     out.time_s = time.perf_counter() - t0
+    pd = ob.PlannerData(setup.si)
+    ss.getPlannerData(pd)
+    out.tree_size = pd.numVertices()
     if options.record_tree:
-        pd = ob.PlannerData(setup.si)
-        ss.getPlannerData(pd)
         out.trees = _trees(pd, setup.read, problem.arm.n_joints)
     return out
 

@@ -206,9 +206,9 @@ def convex_pieces(world: World, merge: bool = True) -> tuple[ConvexPiece, ...]:
                     if shared.length <= 0.0:
                         continue
                     union = parts[i].union(parts[j])
-                    if union.geom_type == "Polygon" and _is_convex(union):
-                        if best is None or union.area > best[0]:
-                            best = (union.area, i, j, union)
+                    if (union.geom_type == "Polygon" and _is_convex(union)
+                            and (best is None or union.area > best[0])):
+                        best = (union.area, i, j, union)
             if best is None:
                 break
             _, i, j, union = best

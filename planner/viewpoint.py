@@ -3,23 +3,26 @@
 The problem is a nonlinear program solved by IPOPT through CasADi, built once per (arm, world)
 and re-solved with parameters (target point, reference configuration, margin):
 
-* decision variables: the joint angles, plus an angle and an offset per separating line;
-* objective (default mode): stay close to the reference configuration ``q_ref``
-  (:func:`planner.symbolic.joint_closeness`), subject to the viewing cost
-  ``J = (d / range)^2 + (2 * offset / fov)^2 <= 1 - margin``; or (objective mode) minimise ``J``
-  plus a small pull toward ``q_ref``;
-* constraints: a standoff ``|ee - target| >= standoff`` (the bearing is undefined at the target);
-  every joint inside the bounds; each link clear of each convex obstacle piece, the sight
-  segment end effector -> target clear of each piece (no occlusion), non-adjacent links clear
-  of each other, with self-occlusion the sight segment clear of the other links — all as
-  separating lines (see :mod:`planner.symbolic`). Limited joints are variable bounds.
+* decision variables: the joint angles (limited joints bounded), plus an angle and an offset
+  per separating line;
+* objective (default, :attr:`ViewpointMode.CONSTRAINT`): stay close to the reference
+  configuration ``q_ref`` (:func:`planner.symbolic.joint_closeness`) subject to the viewing cost
+  ``J = (d / range)^2 + (2 * offset / fov)^2 <= 1 - margin``; or
+  (:attr:`ViewpointMode.OBJECTIVE`) minimise ``J`` plus a small pull toward ``q_ref``;
+* constraints: a standoff ``|ee - target| >= standoff`` (the bearing is undefined at the
+  target); every joint inside the bounds; each link clear of each convex obstacle piece; the
+  sight segment end effector -> target clear of each piece (no occlusion); non-adjacent links
+  clear of each other; with self-occlusion, the sight segment clear of the other links. All
+  clearances are separating lines (see :mod:`planner.symbolic`), non-convex obstacles are split
+  into convex pieces, and the NLP is posed in units of the arm's reach.
 
 Every answer is verified with the exact core predicates (:meth:`ArmValidity.is_valid` and
-:meth:`Visibility.seen`); IPOPT's own status is reported but never trusted. A failed or
-unverified solve is retried from other starts — the reference configuration, a constructive
-guess (the arm stretched toward the target), then random valid configurations — up to
-``max_starts``. Points no configuration can see because they lie inside an obstacle or beyond
-reach + range fail at once, without a solve.
+:meth:`Visibility.seen`); IPOPT's status is reported but never trusted. Starts, in order:
+constructive ones — the reference, the arm stretched toward the target and the best
+configurations of a pool of valid configurations sampled once per solver, ranked by how well
+they already see the target (:meth:`ViewpointSolver.ranked_starts`) — then random valid
+configurations, up to ``max_starts``. A target inside an obstacle or beyond reach + range fails
+at once, without a solve.
 
 The seed's naive gradient descent on ``J`` is kept as :attr:`ViewpointMode.GRADIENT`, the
 baseline of ``scripts/bench_viewpoint.py``.
@@ -32,7 +35,7 @@ import math
 import time
 import weakref
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
@@ -61,43 +64,45 @@ from planner.world import World
 
 log = logging.getLogger(__name__)
 
-#: Default clearance of links and sight segment from obstacles, as a fraction of the arm's reach.
+#: Default clearance kept by the NLP, as a fraction of the arm's reach.
 CLEARANCE_FRACTION = 0.005
 #: Default standoff, as a fraction of the camera range (of the reach when the range is unlimited).
 STANDOFF_FRACTION = 0.15
-#: Random configurations drawn per batch when looking for a valid random start.
-SAMPLE_BATCH = 64
-#: Batches drawn before giving up on finding a valid random start.
-SAMPLE_ROUNDS = 20
-#: Valid configurations pre-sampled per solver to rank constructive starts (see ``pool_size``).
+#: Default number of valid configurations sampled once per solver to rank starts from.
 DEFAULT_POOL_SIZE = 4096
-#: Pool configurations whose sight segment is tested for occlusion per solve (best by ``J``).
+#: The pool sampler draws at most this many configurations per pool entry before giving up.
+POOL_SAMPLES_PER_ENTRY = 64
+#: Pool configurations of lowest ``J`` whose sight segment is tested for occlusion per solve.
 POOL_SHORTLIST = 32
-#: Score added to a pool configuration whose sight segment to the target is blocked.
+#: Score added to a start candidate whose sight segment to the target is blocked.
 OCCLUSION_PENALTY = 10.0
-#: Scale of the target-side margin of the sight segment: at most this fraction of the target's
-#: distance to a piece, so points close to a wall stay feasible.
+#: The target-side margin of the sight segment is at most this fraction of the target's
+#: distance to each piece, so points close to a wall stay feasible.
 TARGET_MARGIN_FRACTION = 0.5
+#: Random configurations drawn per batch when sampling valid ones.
+SAMPLE_BATCH = 256
+#: Samples drawn when looking for one random valid start before giving up.
+RANDOM_START_SAMPLES = 20 * SAMPLE_BATCH
 
 
 class ViewpointMode(str, Enum):
-    """How the viewpoint NLP is posed."""
+    """How the viewpoint problem is posed."""
 
     #: minimise the distance to ``q_ref`` subject to ``J <= 1 - margin`` (default).
     CONSTRAINT = "constraint"
-    #: minimise ``J`` (plus ``reference_weight`` times the distance to ``q_ref``).
+    #: minimise ``J`` plus ``reference_weight`` times the distance to ``q_ref``.
     OBJECTIVE = "objective"
-    #: the seed's baseline: plain gradient descent on ``J`` from the start, no constraints,
-    #: stopped at ``J < 1``.
+    #: the seed's baseline: fixed-step gradient descent on ``J`` from the reference, without
+    #: constraints, stopped at ``J < 1``.
     GRADIENT = "gradient"
 
 
 class Symbolics(str, Enum):
     """CasADi expression type the NLP is built with."""
 
-    #: scalar expression graphs (fastest here).
+    #: scalar expression graphs.
     SX = "sx"
-    #: matrix expression graphs expanded to SX by the solver (``expand=True``).
+    #: matrix expression graphs, expanded to SX by the solver (``expand=True``).
     MX_EXPAND = "mx-expand"
     #: matrix expression graphs, not expanded.
     MX = "mx"
@@ -110,24 +115,28 @@ class ViewpointOptions:
     Attributes
     ----------
     mode
-        NLP formulation (or the gradient-descent baseline).
+        Formulation, or the gradient-descent baseline.
     margin
-        Required viewing margin: ``J <= 1 - margin`` (dimensionless, in ``[0, 1)``).
+        Viewing margin: answers satisfy ``J <= 1 - margin`` in the NLP (dimensionless,
+        ``[0, 1)``); success itself is decided by the exact visibility check.
     clearance
-        Distance kept between links, sight segment and obstacles, between non-adjacent links
-        and from the bounds (workspace units); ``None``: ``CLEARANCE_FRACTION`` of the reach.
+        Distance the NLP keeps between links, sight segment and obstacle pieces, between
+        non-adjacent links, and from the bounds (workspace units); ``None``:
+        :data:`CLEARANCE_FRACTION` of the reach.
     standoff
-        Smallest camera-to-target distance (workspace units); ``None``: ``STANDOFF_FRACTION`` of
-        the range (of the reach for an unlimited range).
+        Smallest camera-to-target distance (workspace units); ``None``:
+        :data:`STANDOFF_FRACTION` of the range (of the reach when the range is unlimited).
     max_starts
-        Starts tried per solve (reference, constructive guess, random valid configurations).
+        Starts tried per solve before giving up.
     max_time_s
-        Wall-clock budget of one :meth:`ViewpointSolver.solve` (seconds); no new start is
-        begun after it and IPOPT's own wall-time limit is set to what is left.
+        Wall-clock budget of one solve (seconds): no start begins after it, and IPOPT's own
+        wall-time limit per start is set to it.
     max_iter
         IPOPT iterations per start.
     tol, acceptable_tol
-        IPOPT convergence tolerances (success is judged by the exact checker anyway).
+        IPOPT convergence tolerances.
+    mu_strategy
+        IPOPT barrier update, ``"adaptive"`` (measured fastest here) or ``"monotone"``.
     reference_weight
         Weight of the distance to ``q_ref`` (radians squared) in objective mode.
     symbolics
@@ -136,12 +145,16 @@ class ViewpointOptions:
         Compile the NLP's functions with CasADi's JIT (needs a C compiler; see the benchmark).
     warm_multipliers
         Start IPOPT from the multipliers of the previous successful solve of this solver.
+    pool_size
+        Valid configurations sampled once per solver to rank constructive starts from.
+    pool_seed
+        Seed of the pool sampler (the pool is part of the built solver, like the NLP).
     gd_step
         Gradient-descent baseline: step per unit gradient (radians).
     gd_iterations
         Gradient-descent baseline: iterations per start.
     ipopt_options
-        Extra IPOPT options as ``(name, value)`` pairs, e.g. ``(("mu_strategy", "adaptive"),)``.
+        Extra IPOPT options as ``(name, value)`` pairs, e.g. ``(("mu_oracle", "loqo"),)``.
     """
 
     mode: ViewpointMode = ViewpointMode.CONSTRAINT
@@ -153,15 +166,16 @@ class ViewpointOptions:
     max_iter: int = 100
     tol: float = 1e-4
     acceptable_tol: float = 1e-3
+    mu_strategy: str = "adaptive"
     reference_weight: float = 1e-3
     symbolics: Symbolics = Symbolics.SX
     jit: bool = False
     warm_multipliers: bool = False
-    gd_step: float = 0.01
-    gd_iterations: int = 200
     pool_size: int = DEFAULT_POOL_SIZE
     pool_seed: int = 0
-    ipopt_options: tuple[tuple[str, Any], ...] = (("mu_strategy", "adaptive"),)
+    gd_step: float = 0.01
+    gd_iterations: int = 200
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", ViewpointMode(self.mode))
@@ -172,16 +186,16 @@ class ViewpointOptions:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be a non-negative number of workspace units or None, got {v}")
-        if self.max_starts < 1:
-            raise ValueError(f"max_starts must be >= 1, got {self.max_starts}")
-        if not self.max_time_s > 0.0:
-            raise ValueError(f"max_time_s must be positive, got {self.max_time_s}")
-        if self.max_iter < 1 or self.gd_iterations < 1:
-            raise ValueError("max_iter and gd_iterations must be >= 1")
-        if not (self.tol > 0.0 and self.acceptable_tol > 0.0):
-            raise ValueError("tol and acceptable_tol must be positive")
-        if not (self.reference_weight >= 0.0 and self.gd_step > 0.0):
-            raise ValueError("reference_weight must be >= 0 and gd_step > 0")
+        for name in ("max_starts", "max_iter", "pool_size", "gd_iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("max_time_s", "tol", "acceptable_tol", "gd_step"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.mu_strategy not in ("adaptive", "monotone"):
+            raise ValueError(f"mu_strategy must be 'adaptive' or 'monotone', got {self.mu_strategy!r}")
+        if not self.reference_weight >= 0.0:
+            raise ValueError(f"reference_weight must be >= 0, got {self.reference_weight}")
         object.__setattr__(self, "ipopt_options", tuple((str(k), v) for k, v in self.ipopt_options))
 
 
@@ -193,7 +207,7 @@ class ViewpointResult:
     ----------
     config
         The configuration found (radians; free joints wrapped to ``[-pi, pi)``), or ``None``.
-        When set it is valid and sees the target according to the exact checker.
+        When set, the exact checker says it is valid and sees the target.
     success
         Whether ``config`` is set.
     J
@@ -207,7 +221,7 @@ class ViewpointResult:
     ipopt_status
         IPOPT's return status of the last start (``""`` when none ran).
     reason
-        One line: why the solve failed, or ``"ok"``.
+        ``"ok"``, or one line on why the solve failed.
     """
 
     config: np.ndarray | None
@@ -219,13 +233,21 @@ class ViewpointResult:
     ipopt_status: str
     reason: str = "ok"
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (``config`` as a list or ``None``, ``J`` ``None`` when infinite)."""
+        return {"config": None if self.config is None else self.config.tolist(),
+                "success": self.success, "J": self.J if math.isfinite(self.J) else None,
+                "solve_time_s": self.solve_time_s, "iterations": self.iterations,
+                "starts_used": self.starts_used, "ipopt_status": self.ipopt_status,
+                "reason": self.reason}
+
 
 def viewing_cost(arm: Arm, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The viewing cost ``J`` of configurations ``(B, n)`` (or one ``(n,)``) for a target (numpy).
+    """Viewing cost ``J`` of configurations ``(B, n)`` (or one ``(n,)``) for a target ``(2,)``.
 
     ``J = (d / range)^2 + (2 * offset / fov)^2`` with ``d`` the camera-target distance
-    (workspace units) and ``offset`` the wrapped bearing offset (radians); the range term is
-    dropped for an unlimited range. ``J <= 1`` means in range and inside the field of view.
+    (workspace units) and ``offset`` the wrapped bearing offset (radians); without a range
+    limit the distance term is dropped. ``J <= 1`` means in range and inside the field of view.
     """
     q = np.asarray(q, dtype=float)
     return _cost_from(arm, arm.end_effector(q), arm.heading(q), np.asarray(target, dtype=float))
@@ -250,7 +272,6 @@ class _Nlp:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    sight_rows: list[slice] = field(default_factory=list)
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
 
@@ -258,8 +279,8 @@ class _Nlp:
 class ViewpointSolver:
     """Viewpoint IK for one arm in one world; build once, solve many times.
 
-    The NLP is posed in units of the arm's reach (see :func:`planner.symbolic.scaled_geometry`);
-    inputs and outputs are in workspace units.
+    Building samples the start pool and builds the NLP (a few tenths of a second); a solve
+    costs a few IPOPT iterations. Inputs and outputs are in workspace units and radians.
 
     Parameters
     ----------
@@ -275,21 +296,37 @@ class ViewpointSolver:
         self.world = world
         self.options = o = options if options is not None else ViewpointOptions()
         self.validity = ArmValidity(arm, world)
-        #: Length unit of the NLP (workspace units).
+        #: Length unit of the NLP (workspace units): the arm's reach.
         self.scale = arm.reach
         self._arm_s, self._world_s = scaled_geometry(arm, world, self.scale)
         #: Clearance kept by the NLP (workspace units).
         self.clearance = CLEARANCE_FRACTION * arm.reach if o.clearance is None else o.clearance
         camera_scale = arm.reach if arm.range is None else arm.range
-        #: Smallest camera-target distance of the NLP (workspace units).
+        #: Smallest camera-target distance kept by the NLP (workspace units).
         self.standoff = STANDOFF_FRACTION * camera_scale if o.standoff is None else o.standoff
-        #: Convex obstacle pieces, in NLP units.
+        #: Convex obstacle pieces (in units of the reach).
         self.pieces = convex_pieces(self._world_s)
+        self._piece_edges = _stack_edges(self.pieces)
         self._cost = self._build_cost()
-        self._pool_q, self._pool_ee, self._pool_heading = self._build_pool()
+        rng = np.random.default_rng(o.pool_seed)
+        self._pool_q = self.random_valid(rng, o.pool_size, POOL_SAMPLES_PER_ENTRY * o.pool_size)
+        self._pool_ee = arm.end_effector(self._pool_q)
+        self._pool_heading = arm.heading(self._pool_q)
         self._nlp = None if o.mode is ViewpointMode.GRADIENT else self._build_nlp()
         #: Time spent building the solver (seconds).
         self.build_time_s = time.perf_counter() - t0
+        log.debug("viewpoint solver built in %.3f s: %d pieces, pool %d", self.build_time_s,
+                  len(self.pieces), len(self._pool_q))
+
+    @property
+    def n_variables(self) -> int:
+        """Decision variables of the NLP (0 for the baseline)."""
+        return 0 if self._nlp is None else len(self._nlp.lbx)
+
+    @property
+    def n_constraints(self) -> int:
+        """Constraint rows of the NLP (0 for the baseline)."""
+        return 0 if self._nlp is None else len(self._nlp.lbg)
 
     # ------------------------------------------------------------------ building
     def _build_cost(self) -> ca.Function:
@@ -299,12 +336,6 @@ class ViewpointSolver:
         pts, heading = forward_kinematics(self.arm, q)
         J = visibility_cost(self.arm, pts, heading, (target[0], target[1]))
         return ca.Function("viewing_cost", [q, target], [J, ca.gradient(J, q)])
-
-    def _build_pool(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Valid configurations sampled once (seeded by ``pool_seed``), with their cameras."""
-        rng = np.random.default_rng(self.options.pool_seed)
-        q = self.random_valid(rng, self.options.pool_size, rounds=self.options.pool_size)
-        return q, self.arm.end_effector(q), self.arm.heading(q)
 
     def _build_nlp(self) -> _Nlp:
         arm, o = self._arm_s, self.options
@@ -325,16 +356,18 @@ class ViewpointSolver:
         else:
             objective = J + o.reference_weight * closeness
         stand = self.standoff / self.scale
-        b.constrain([standoff(pts, target, stand) / (stand * stand)], label="standoff")
+        if stand > 0.0:
+            b.constrain([standoff(pts, target, stand) / (stand * stand)], label="standoff")
 
         c = self.clearance / self.scale
         radii = np.concatenate(([0.0], np.cumsum(arm.links)))
         bounds_constraints(b, self._world_s, pts, c, arm.base, radii)
+        base = np.asarray(arm.base)
         for j in range(n):
-            near = [p for p in self.pieces if float(p.distance(np.asarray(arm.base))) <= radii[j + 1] + c]
+            near = [p for p in self.pieces if float(p.distance(base)) <= radii[j + 1] + c]
             clear_of_pieces(b, f"link{j}", [pts[j], pts[j + 1]], near, c)
-        sight_rows = [clear_of_pieces(b, f"sight{k}", [pts[-1], target], [piece], [c, target_margin[k]])[0]
-                      for k, piece in enumerate(self.pieces)]
+        for k, piece in enumerate(self.pieces):
+            clear_of_pieces(b, f"sight{k}", [pts[-1], target], [piece], [c, target_margin[k]])
         for i, j in link_pairs(n):
             clear_of_each_other(b, f"links{i}_{j}", [pts[i], pts[i + 1]], [pts[j], pts[j + 1]], c)
         if arm.self_occlusion:
@@ -349,6 +382,7 @@ class ViewpointSolver:
             "ipopt.max_wall_time": o.max_time_s,
             "ipopt.tol": o.tol,
             "ipopt.acceptable_tol": o.acceptable_tol,
+            "ipopt.mu_strategy": o.mu_strategy,
         }
         if o.warm_multipliers:
             opts["ipopt.warm_start_init_point"] = "yes"
@@ -362,8 +396,7 @@ class ViewpointSolver:
         init = b.init_function()
         if o.symbolics is not Symbolics.SX:
             init = init.expand()
-        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg,
-                    sight_rows=sight_rows)
+        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
 
     # ------------------------------------------------------------------ solving
     def unreachable_reason(self, target: np.ndarray) -> str | None:
@@ -377,7 +410,7 @@ class ViewpointSolver:
             return (f"target ({target[0]:g}, {target[1]:g}) is {dist:.1f} from the base, beyond "
                     f"reach + range = {self.arm.reach + self.arm.sensor_range:g}")
         if len(self._pool_q) == 0:
-            return "no valid configuration found by sampling"
+            return "sampling found no valid configuration of the arm"
         return None
 
     def solve(self, target: np.ndarray, q_ref: np.ndarray | None = None,
@@ -389,17 +422,20 @@ class ViewpointSolver:
         target
             The point to see ``(2,)`` (workspace units).
         q_ref
-            Reference configuration ``(n,)`` (radians): the configuration the answer stays
-            close to (constraint mode) and a start. ``None``: each start is its own reference.
+            Reference configuration ``(n,)`` (radians): the answer stays close to it
+            (constraint mode), and it is a start candidate. ``None``: each start is its own
+            reference.
         rng
-            Source of the random starts; ``None`` uses ``numpy.random.default_rng(0)``.
+            Source of the random starts (used only once the constructive ones failed);
+            ``None``: ``numpy.random.default_rng(0)``.
         margin
-            Viewing margin for this solve (``J <= 1 - margin``); ``None``: the options' margin.
+            Viewing margin of this solve (``J <= 1 - margin``); ``None``: the options' margin.
 
         Returns
         -------
         ViewpointResult
-            Never raises for an unreachable target: ``success`` is ``False`` with a reason.
+            Never raises for a target that cannot be seen: ``success`` is ``False`` and
+            ``reason`` says why.
         """
         t0 = time.perf_counter()
         o = self.options
@@ -422,8 +458,6 @@ class ViewpointSolver:
         iterations, status, used = 0, "", 0
         reason = f"no verified viewpoint from {o.max_starts} start(s)"
         for start in self._starts(target, q_ref, rng):
-            if used >= o.max_starts:
-                break
             if time.perf_counter() >= deadline:
                 reason = f"time budget of {o.max_time_s:g} s used up after {used} start(s)"
                 break
@@ -438,6 +472,11 @@ class ViewpointSolver:
             if np.isfinite(q).all() and self.validity.is_valid(q) and check.seen(q)[0]:
                 J = float(viewing_cost(self.arm, q, target))
                 return ViewpointResult(q, True, J, time.perf_counter() - t0, iterations, used, status)
+            if used >= o.max_starts:
+                break
+        else:
+            reason = f"no valid start found after {used} start(s)"
+        log.debug("viewpoint of (%g, %g) failed: %s", target[0], target[1], reason)
         return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, iterations, used,
                                status, reason)
 
@@ -457,8 +496,16 @@ class ViewpointSolver:
         return q, int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
 
     def _target_margins(self, target_s: np.ndarray) -> np.ndarray:
-        """Target-side margin of the sight segment per piece (NLP units)."""
-        dist = np.array([float(p.distance(target_s)) for p in self.pieces])
+        """Target-side margin of the sight segment per piece (units of the reach)."""
+        a, d, normals, starts = self._piece_edges
+        if len(starts) == 0:
+            return np.zeros(0)
+        w = target_s - a
+        t = np.clip((w * d).sum(axis=1) / (d * d).sum(axis=1), 0.0, 1.0)
+        e = w - t[:, None] * d
+        dist = np.sqrt(np.minimum.reduceat((e * e).sum(axis=1), starts))
+        inside = np.maximum.reduceat((w * normals).sum(axis=1), starts) <= 0.0
+        dist = np.where(inside, 0.0, dist)
         return np.minimum(self.clearance / self.scale, TARGET_MARGIN_FRACTION * dist)
 
     def _descend(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int]:
@@ -473,49 +520,58 @@ class ViewpointSolver:
         return q, self.options.gd_iterations
 
     # ------------------------------------------------------------------ starts
+    def aim_at(self, target: np.ndarray) -> np.ndarray:
+        """The arm stretched straight toward ``target`` (radians, clipped to the limits).
+
+        Its camera looks at the target from ``|target - base| - reach`` away: in range for any
+        target beyond the reach but within reach + range, if nothing is in the way.
+        """
+        q = np.zeros(self.arm.n_joints)
+        q[0] = math.atan2(target[1] - self.arm.base[1], target[0] - self.arm.base[0]) - self.arm.base_angle
+        return np.clip(normalise(self.arm, q), self.arm.lower, self.arm.upper)
+
     def ranked_starts(self, target: np.ndarray, count: int = POOL_SHORTLIST,
                       q_ref: np.ndarray | None = None) -> np.ndarray:
-        """The constructive starts for ``target``: up to ``count`` configurations, best first.
+        """The constructive starts for ``target``: up to ``count`` valid configurations, best first.
 
-        Candidates are the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost
-        ``J``, plus ``q_ref`` when it is valid. Those that already see the target (``J <= 1``,
-        sight segment unblocked) come first, nearest to ``q_ref`` first; the others follow by
-        ``J``, plus :data:`OCCLUSION_PENALTY` when occluded.
+        Candidates: the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost ``J``,
+        :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target by
+        range and angle (``J <= 1``) with an unblocked sight segment come first, nearest to
+        ``q_ref`` first; the rest follow by ``J``, plus :data:`OCCLUSION_PENALTY` when blocked.
         """
         J = _cost_from(self.arm, self._pool_ee, self._pool_heading, target)
         short = min(POOL_SHORTLIST, len(J))
         idx = np.argpartition(J, short - 1)[:short] if short < len(J) else np.arange(len(J))
-        cand, ee, J = self._pool_q[idx], self._pool_ee[idx], J[idx]
-        if q_ref is not None and self.validity.is_valid(q_ref):
-            cand = np.vstack((q_ref, cand))
-            ee = np.vstack((self.arm.end_effector(q_ref), ee))
-            J = np.concatenate((viewing_cost(self.arm, q_ref, target).reshape(1), J))
+        extra = [self.aim_at(target)] + ([q_ref] if q_ref is not None else [])
+        extra = np.array(extra)[self.validity.is_valid(np.array(extra))]
+        cand = np.vstack((extra, self._pool_q[idx]))
+        ee = np.vstack((self.arm.end_effector(extra).reshape(-1, 2), self._pool_ee[idx]))
+        J = np.concatenate((viewing_cost(self.arm, extra, target).reshape(-1), J[idx]))
         blocked = self.world.segments_blocked(ee, np.broadcast_to(target, ee.shape))
         score = J + OCCLUSION_PENALTY * blocked
         good = (J <= 1.0) & ~blocked
         if q_ref is not None and good.any():
             d = joint_delta(self.arm, cand, q_ref)
-            # negative scores sort the seeing candidates first, the nearest first
+            # negative scores put the candidates that see the target first, the nearest first
             score = np.where(good, -1.0 / (1.0 + (d * d).sum(axis=1)), score)
         return cand[np.argsort(score, kind="stable")[:count]]
 
     def random_valid(self, rng: np.random.Generator, count: int = 1,
-                     rounds: int = SAMPLE_ROUNDS) -> np.ndarray:
-        """Up to ``count`` uniformly random valid configurations ``(k, n)``, ``k < count`` only when
-        ``rounds`` batches of :data:`SAMPLE_BATCH` samples held too few."""
+                     max_samples: int = RANDOM_START_SAMPLES) -> np.ndarray:
+        """Up to ``count`` uniformly random valid configurations ``(k, n)``; ``k < count`` only
+        when ``max_samples`` samples held too few."""
         arm = self.arm
         lo = np.where(arm.limited, arm.lower, -math.pi)
         hi = np.where(arm.limited, arm.upper, math.pi)
-        found: list[np.ndarray] = []
-        have = 0
+        found: list[np.ndarray] = [np.zeros((0, arm.n_joints))]
+        have = drawn = 0
         batch = max(SAMPLE_BATCH, min(count, 16 * SAMPLE_BATCH))
-        for _ in range(rounds):
+        while have < count and drawn < max_samples:
             cand = rng.uniform(lo, hi, size=(batch, arm.n_joints))
+            drawn += batch
             ok = cand[self.validity.is_valid(cand)]
             found.append(ok)
             have += len(ok)
-            if have >= count:
-                break
         return np.concatenate(found)[:count]
 
     def _starts(self, target: np.ndarray, q_ref: np.ndarray | None,
@@ -534,6 +590,19 @@ class ViewpointSolver:
             if len(q) == 0:
                 return
             yield q[0]
+
+
+def _stack_edges(pieces: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Edges of all pieces stacked: starts ``a``, vectors ``d``, outward normals, and the index
+    of each piece's first edge (for ``reduceat``)."""
+    if not pieces:
+        z = np.zeros((0, 2))
+        return z, z, z, np.zeros(0, dtype=int)
+    a = np.concatenate([p.vertices for p in pieces])
+    d = np.concatenate([np.roll(p.vertices, -1, axis=0) - p.vertices for p in pieces])
+    normals = np.concatenate([p.outward_normals for p in pieces])
+    starts = np.cumsum([0] + [len(p.vertices) for p in pieces[:-1]])
+    return a, d, normals, starts
 
 
 # ---------------------------------------------------------------------- cache and convenience

@@ -26,7 +26,12 @@ before, so the answers are exactly those of testing every sight segment against 
 occluder (closed segments: touching and collinear overlap block). The screen never drops a
 touching pair: the slack is far above the rounding of the bearings, occluders closer to the
 camera than :data:`NEAR_FRACTION` of the world's scale cover every bearing, and a side counts
-as strict only when its magnitude exceeds :data:`SIDE_CERTAIN`.
+as strict only when its magnitude exceeds :data:`SIDE_CERTAIN`. Calls with fewer than
+:data:`SCREEN_MIN_TESTS` (segment, occluder) pairs skip the screen and test every pair. The
+obstacle-membership test of the camera (a segment meeting no edge may lie inside an obstacle)
+is asked only for cameras inside an obstacle's bounding box.
+
+``scripts/bench_visibility.py`` measures the speed against the unscreened test.
 """
 
 from __future__ import annotations
@@ -39,7 +44,8 @@ from planner.arm import Arm, wrap_angle
 from planner.geometry import cross, point_segment_dist2, segments_intersect
 from planner.world import World
 
-#: Bearing bins around the camera in the per-configuration occluder table.
+#: Bearing bins around the camera in the per-configuration occluder table (a power of two
+#: up to 64: bin arithmetic is done modulo it in 8-bit integers).
 BEARING_BINS = 64
 #: Slack added on both sides of an occluder's bearing interval (radians): far above the
 #: rounding error of the bearings, below 1e-9 rad for occluders at least ``NEAR_FRACTION``
@@ -96,10 +102,13 @@ class _OcclusionScreen:
         self.n_edges = world.n_edges
         self.n_links = arm.n_joints - 1 if self_occlusion else 0
         self.n_occluders = self.n_edges + self.n_links
+        self._padded = -(-self.n_occluders // _WORD_BITS) * _WORD_BITS  # bits in whole words
         a, b = world.edge_a, world.edge_b
         self._ax, self._ay = a[:, 0], a[:, 1]
         self._sx, self._sy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-        scale = max(max(abs(v) for v in world.bounds), *world.size)
+        # no coordinate the screen meets is much larger than this (bounds, obstacles, the arm)
+        scale = max(*(abs(v) for v in world.bounds), *world.size,
+                    max(abs(v) for v in arm.base) + arm.reach)
         near = NEAR_FRACTION * scale
         self._near2 = near * near
         #: Obstacle bounding boxes widened by ``near``: a camera outside all of them is in no obstacle.
@@ -146,10 +155,15 @@ class _OcclusionScreen:
         first = _bearing_bin(lo)
         extra = _bearing_bin(lo + np.abs(span) + 2.0 * BEARING_SLACK) - first  # bins after the first
         extra[point_segment_dist2(e, qa, qb) <= self._near2] = BEARING_BINS  # near: every bin
-        # bin m is covered when it lies 0 .. extra bins after the first, counting around the circle
-        m = np.arange(BEARING_BINS, dtype=np.int16)[None, :, None]
-        after = (m - first.astype(np.int16)[:, None, :]) % BEARING_BINS
-        return _pack(after <= np.minimum(extra, BEARING_BINS).astype(np.int16)[:, None, :])
+        # bin m is covered when it lies 0 .. extra bins after the first, counting around the
+        # circle; padding occluders (up to a whole word) cover none
+        r, s = first.shape
+        f = np.zeros((r, self._padded), dtype=np.int8)
+        f[:, :s] = first
+        x = np.full((r, self._padded), -1, dtype=np.int8)
+        x[:, :s] = np.minimum(extra, BEARING_BINS)
+        after = (np.arange(BEARING_BINS, dtype=np.int8)[None, :, None] - f[:, None, :]) & (BEARING_BINS - 1)
+        return np.packbits(after <= x[:, None, :], axis=-1, bitorder="little").view(np.uint64)
 
     def blocked(self, joints: np.ndarray, bearing: np.ndarray, bi: np.ndarray,
                 pi: np.ndarray) -> np.ndarray:

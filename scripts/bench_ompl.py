@@ -13,9 +13,10 @@ Every planner uses the problem's validity and certified motion checks (``planner
 wraps them for OMPL) and gets the same seed through ``planner.planners.run_planner``. Runs are
 sequential, so timings are not disturbed by each other. Every path is re-checked with
 ``check_path``; a run counts as a success only if it is solved, valid and reaches the goal
-within the time limit. The table gives the success rate, the median and mean planning time,
-the median time relative to our RRT in the same run, and the median joints-metric cost of
-the successful runs.
+within the time limit. The table gives the success rate, the median and mean planning time
+over all runs (an unsuccessful run counts with the time it took, at most the limit), the
+median time relative to our RRT in the same run, and the median joints-metric cost of the
+successful runs.
 
 Usage: ``python scripts/bench_ompl.py [--problem FILE ...] [--seeds 50] [--time-limit 10]
 [--ompl-range 0.5] [--json OUT.json]``

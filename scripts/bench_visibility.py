@@ -85,9 +85,7 @@ def bench(problem: Problem, args: argparse.Namespace, rng: np.random.Generator) 
     vis = problem.visibility
     n_pts = vis.n_points
     q = valid_configs(problem, max(args.batch), rng)
-    t0 = time.perf_counter()
-    Visibility(problem.arm, problem.world, vis.points)
-    build = time.perf_counter() - t0
+    build = median_time(lambda: Visibility(problem.arm, problem.world, vis.points), args.repeats)
     fast, slow = vis.seen(q), baseline_seen(vis, q)
     agree = bool(np.array_equal(fast, slow))
     print(f"\n{problem.name}: {n_pts} points, {problem.world.n_edges} edges, {problem.arm.n_joints} links, "
@@ -99,8 +97,8 @@ def bench(problem: Problem, args: argparse.Namespace, rng: np.random.Generator) 
         # many calls (a planner's pattern) and large ones over one
         chunks = [q[s : s + size] for s in range(0, len(q) - size + 1, size)]
         pairs = sum(len(c) for c in chunks) * n_pts
-        t_slow = median_time(lambda: [baseline_seen(vis, c) for c in chunks], args.repeats)
-        t_fast = median_time(lambda: [vis.seen(c) for c in chunks], args.repeats)
+        t_slow = median_time(lambda chunks=chunks: [baseline_seen(vis, c) for c in chunks], args.repeats)
+        t_fast = median_time(lambda chunks=chunks: [vis.seen(c) for c in chunks], args.repeats)
         print(f"{size:>6} {pairs / t_slow:>17.3g} {pairs / t_fast:>17.3g} {t_slow / t_fast:>8.1f}x")
     return agree
 

@@ -151,7 +151,7 @@ def test_motion_validator_agrees_with_the_certified_check(room_motion: Problem) 
 def test_trees_are_well_formed(room_motion: Problem) -> None:
     result = plan_ompl(room_motion, options(OmplPlanner.RRT_CONNECT), np.random.default_rng(0))
     assert len(result.trees) == 2  # the start tree and the goal tree
-    assert result.tree_size == sum(len(t) for t in result.trees)
+    assert result.tree_size == sum(len(t) for t in result.trees)  # no isolated vertices here
     roots = []
     for tree in result.trees:
         assert tree.parents[0] == -1 and (tree.parents[1:] >= 0).all()
@@ -163,6 +163,7 @@ def test_trees_are_well_formed(room_motion: Problem) -> None:
     without = plan_ompl(room_motion, options(OmplPlanner.RRT_CONNECT, record_tree=False),
                         np.random.default_rng(0))
     assert without.trees == () and np.array_equal(without.path, result.path)
+    assert without.tree_size == result.tree_size
 
 
 def test_iteration_budget_is_respected(room_motion: Problem) -> None:

@@ -87,8 +87,8 @@ def test_path_file_data_is_json_and_identical_for_the_same_seed(room_motion: Pro
     b = path_file_data(run_planner(room_motion, "rrt", opts, seed=4), seed=4)
     json.dumps(a, allow_nan=False)
     for key in TIMING_FIELDS:
-        a.pop(key)
-        b.pop(key)
+        a.pop(key, None)
+        b.pop(key, None)
     assert a == b
     assert a["status"] == "solved" and a["seed"] == 4
     assert a["planner"]["name"] == "rrt" and a["planner"]["extend"] == "e2"
@@ -128,8 +128,8 @@ def test_cli_plan_same_seed_same_file(tmp_path: Path) -> None:
     _, a = _plan(tmp_path, *args)
     _, b = _plan(tmp_path, *args)
     for key in TIMING_FIELDS:
-        a.pop(key)
-        b.pop(key)
+        a.pop(key, None)
+        b.pop(key, None)
     assert a == b
     assert a["planner"]["step"] == 0.8 and a["planner"]["goal_bias"] == 0.2
 
