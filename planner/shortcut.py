@@ -160,6 +160,8 @@ class _Candidates:
     b: np.ndarray
     new: np.ndarray
     start: np.ndarray
+    #: What each new waypoint sees ``(len(new), P)``; filled by :func:`_evaluate`.
+    seen: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.a)
@@ -242,12 +244,12 @@ def _evaluate(w: _WorkPath, cand: _Candidates) -> tuple[np.ndarray, np.ndarray, 
     cost = np.bincount(who, weights=step_cost, minlength=m)
     gain = (w.seg_prefix[cand.b + 1] - w.seg_prefix[cand.a]) - cost
     ok = gain > MIN_GAIN
+    cand.seen = _seen(problem, cand.new)
     if w.seen.shape[1]:
         # coverage: the counts without waypoints a+1..b, plus what the new waypoints see
         removed = w.prefix[cand.b + 1] - w.prefix[cand.a + 1]
         added = np.zeros((m, w.seen.shape[1]), dtype=int)
-        if len(cand.new):
-            np.add.at(added, cand.owner(), _seen(problem, cand.new).astype(int))
+        np.add.at(added, cand.owner(), cand.seen.astype(int))
         needed = w.count > 0
         ok &= ((w.count - removed + added) > 0)[:, needed].all(axis=1)
     valid = ok.copy()
@@ -279,7 +281,7 @@ def _apply(w: _WorkPath, cand: _Candidates, chosen: list[int]) -> _WorkPath:
     """Apply non-overlapping candidates ``chosen`` (right to left) and rebuild the working path."""
     q = w.q
     seen = w.seen
-    new_seen = _seen(w.problem, cand.new) if len(cand.new) else np.zeros((0, seen.shape[1]), bool)
+    new_seen = cand.seen
     for c in sorted(chosen, key=lambda c: -cand.a[c]):
         a, b = cand.a[c], cand.b[c]
         s, e = cand.start[c], cand.start[c + 1]
@@ -295,7 +297,6 @@ def _select(w: _WorkPath, cand: _Candidates, gain: np.ndarray, good: np.ndarray)
     taken = np.zeros(max(w.n - 1, 0), dtype=bool)
     count = w.count.copy()
     needed = count > 0
-    new_seen = None
     for c in np.argsort(-gain):
         if not good[c]:
             continue
@@ -303,9 +304,8 @@ def _select(w: _WorkPath, cand: _Candidates, gain: np.ndarray, good: np.ndarray)
         if taken[a : b + 1].any():
             continue
         if needed.any():
-            if new_seen is None:
-                new_seen = _seen(w.problem, cand.new) if len(cand.new) else np.zeros((0, len(count)), bool)
-            after = count - (w.prefix[b + 1] - w.prefix[a + 1]) + new_seen[cand.start[c]:cand.start[c + 1]].sum(axis=0)
+            after = (count - (w.prefix[b + 1] - w.prefix[a + 1])
+                     + cand.seen[cand.start[c]:cand.start[c + 1]].sum(axis=0))
             if not (after[needed] > 0).all():
                 continue
             count = after

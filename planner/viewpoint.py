@@ -79,6 +79,10 @@ OCCLUSION_PENALTY = 10.0
 #: The target-side margin of the sight segment is at most this fraction of the target's
 #: distance to each piece, so points close to a wall stay feasible.
 TARGET_MARGIN_FRACTION = 0.5
+#: IPOPT may stop at an iterate whose constraints are violated by this fraction of the clearance.
+ACCEPTABLE_VIOLATION_FRACTION = 0.2
+#: Floor of that tolerance (units of the reach), for a zero clearance.
+MIN_VIOLATION_TOL = 1e-8
 #: Random configurations drawn per batch when sampling valid ones.
 SAMPLE_BATCH = 256
 #: Samples drawn when looking for one random valid start before giving up.
@@ -133,8 +137,11 @@ class ViewpointOptions:
         wall-time limit per start is set to it.
     max_iter
         IPOPT iterations per start.
-    tol, acceptable_tol
-        IPOPT convergence tolerances.
+    tol, acceptable_tol, acceptable_iter
+        IPOPT convergence tolerances (of the NLP in units of the reach): IPOPT stops at
+        ``tol``, or after ``acceptable_iter`` consecutive iterates within ``acceptable_tol``
+        whose constraints are violated by at most :data:`ACCEPTABLE_VIOLATION_FRACTION` of the
+        clearance (which absorbs it; the exact check has the last word anyway).
     mu_strategy
         IPOPT barrier update, ``"adaptive"`` (measured fastest here) or ``"monotone"``.
     reference_weight
@@ -164,8 +171,9 @@ class ViewpointOptions:
     max_starts: int = 10
     max_time_s: float = 2.0
     max_iter: int = 100
-    tol: float = 1e-4
-    acceptable_tol: float = 1e-3
+    tol: float = 1e-3
+    acceptable_tol: float = 1e-1
+    acceptable_iter: int = 1
     mu_strategy: str = "adaptive"
     reference_weight: float = 1e-3
     symbolics: Symbolics = Symbolics.SX
@@ -186,7 +194,7 @@ class ViewpointOptions:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be a non-negative number of workspace units or None, got {v}")
-        for name in ("max_starts", "max_iter", "pool_size", "gd_iterations"):
+        for name in ("max_starts", "max_iter", "acceptable_iter", "pool_size", "gd_iterations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         for name in ("max_time_s", "tol", "acceptable_tol", "gd_step"):
@@ -382,6 +390,8 @@ class ViewpointSolver:
             "ipopt.max_wall_time": o.max_time_s,
             "ipopt.tol": o.tol,
             "ipopt.acceptable_tol": o.acceptable_tol,
+            "ipopt.acceptable_iter": o.acceptable_iter,
+            "ipopt.acceptable_constr_viol_tol": max(ACCEPTABLE_VIOLATION_FRACTION * c, MIN_VIOLATION_TOL),
             "ipopt.mu_strategy": o.mu_strategy,
         }
         if o.warm_multipliers:
@@ -532,29 +542,42 @@ class ViewpointSolver:
 
     def ranked_starts(self, target: np.ndarray, count: int = POOL_SHORTLIST,
                       q_ref: np.ndarray | None = None) -> np.ndarray:
-        """The constructive starts for ``target``: up to ``count`` valid configurations, best first.
+        """The constructive starts for ``target``: up to ``count`` configurations, best first.
 
         Candidates: the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost ``J``,
-        :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target by
+        and :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target by
         range and angle (``J <= 1``) with an unblocked sight segment come first, nearest to
         ``q_ref`` first; the rest follow by ``J``, plus :data:`OCCLUSION_PENALTY` when blocked.
         """
-        J = _cost_from(self.arm, self._pool_ee, self._pool_heading, target)
+        J = self._pool_cost(target)
         short = min(POOL_SHORTLIST, len(J))
         idx = np.argpartition(J, short - 1)[:short] if short < len(J) else np.arange(len(J))
-        extra = [self.aim_at(target)] + ([q_ref] if q_ref is not None else [])
-        extra = np.array(extra)[self.validity.is_valid(np.array(extra))]
+        extra = np.array([self.aim_at(target)] + ([q_ref] if q_ref is not None else []))
+        extra = extra[self.validity.is_valid(extra)]  # pool configurations are valid already
         cand = np.vstack((extra, self._pool_q[idx]))
         ee = np.vstack((self.arm.end_effector(extra).reshape(-1, 2), self._pool_ee[idx]))
         J = np.concatenate((viewing_cost(self.arm, extra, target).reshape(-1), J[idx]))
         blocked = self.world.segments_blocked(ee, np.broadcast_to(target, ee.shape))
-        score = J + OCCLUSION_PENALTY * blocked
         good = (J <= 1.0) & ~blocked
+        score = J + OCCLUSION_PENALTY * blocked
         if q_ref is not None and good.any():
             d = joint_delta(self.arm, cand, q_ref)
             # negative scores put the candidates that see the target first, the nearest first
             score = np.where(good, -1.0 / (1.0 + (d * d).sum(axis=1)), score)
         return cand[np.argsort(score, kind="stable")[:count]]
+
+    def _pool_cost(self, target: np.ndarray) -> np.ndarray:
+        """Viewing cost of every pool configuration; ``inf`` beyond the range when enough are
+        within it (the bearing is only computed for those)."""
+        d = target - self._pool_ee
+        dist2 = (d * d).sum(axis=1)
+        if self.arm.range is not None:
+            near = np.nonzero(dist2 <= self.arm.range ** 2)[0]
+            if len(near) >= POOL_SHORTLIST:
+                J = np.full(len(d), math.inf)
+                J[near] = _cost_from(self.arm, self._pool_ee[near], self._pool_heading[near], target)
+                return J
+        return _cost_from(self.arm, self._pool_ee, self._pool_heading, target)
 
     def random_valid(self, rng: np.random.Generator, count: int = 1,
                      max_samples: int = RANDOM_START_SAMPLES) -> np.ndarray:

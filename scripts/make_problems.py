@@ -62,10 +62,13 @@ def box(x0: float, y0: float, w: float, h: float) -> np.ndarray:
     return np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]])
 
 
+CLUTTER_START = np.array([0.25, 1.46, -0.22, 1.03])
+
+
 def cluttered_motion() -> Problem:
     """Course arm at the corner among nine obstacles; goal given as a position only."""
     obstacles = (
-        box(60, 40, 20, 25), box(120, 20, 15, 40), box(30, 110, 30, 15), box(100, 95, 25, 25),
+        box(90, 55, 20, 20), box(150, 15, 15, 35), box(30, 110, 30, 15), box(100, 95, 25, 25),
         box(170, 70, 30, 20), box(150, 150, 20, 45),
         np.array([[200, 130], [240, 120], [225, 160]]),
         np.array([[60, 170], [95, 165], [85, 200], [55, 195]]),
@@ -73,7 +76,7 @@ def cluttered_motion() -> Problem:
     )
     return Problem(name="cluttered_motion", arm=Arm(),
                    world=World((0.0, 0.0, 299.0, 299.0), tuple(np.asarray(o, float) for o in obstacles)),
-                   start=np.array([0.05, 0.1, 0.1, 0.1]),
+                   start=CLUTTER_START.copy(),
                    goal=Goal(position=np.array([165.0, 140.0]), tolerance=2.0))
 
 

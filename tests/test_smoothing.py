@@ -256,6 +256,23 @@ def test_full_coverage_subset_keeps_points_through_the_nlp(full_coverage):
     assert report.stages[1].name == "nlp" and report.stages[1].kept
 
 
+def test_limited_joints_unlimited_range_and_self_occlusion(open_world):
+    """Issue 8's robot options: joint 0 limited to [-0.5, 1.5], range None, self-occlusion on."""
+    arm = dataclasses.replace(open_world.arm, joint_limits=((-0.5, 1.5), None, None, None), range=None,
+                              self_occlusion=True)
+    p = dataclasses.replace(open_world, arm=arm, goal=Goal(position=arm.end_effector(open_world.goal.config),
+                                                           config=open_world.goal.config),
+                            inspection=Inspection(points=np.array([[500.0, 500.0]])))
+    path = zigzag(p, p.start, p.goal.config, teeth=12, amplitude=0.15)
+    path[:, 0] = np.linspace(p.start[0], p.goal.config[0], len(path))
+    assert check_path(p, path).valid and check_path(p, path).coverage == 1.0
+    out, report = smooth(p, path, opts(SmoothMethod.ALL), np.random.default_rng(0))
+    assert_keeps(p, path, out)
+    assert report.stages[1].kept and report.reduction > 0.5
+    states = interpolate(arm, out[:-1, None], out[1:, None], np.linspace(0.0, 1.0, 20)[None, :])
+    assert states[..., 0].min() >= -0.5 and states[..., 0].max() <= 1.5
+
+
 # ---------------------------------------------------------------------- building blocks
 def test_resample_keeps_knots_and_follows_the_motions(open_world):
     arm = open_world.arm

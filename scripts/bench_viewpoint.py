@@ -1,0 +1,157 @@
+"""Benchmark of the viewpoint IK (issue 4) against the seed's gradient descent, same starts.
+
+For every problem, every inspection point and ``--starts`` random valid starting configurations
+(``q_ref`` of the solve), every variant solves the same (point, start) pairs; variants take turns
+per pair so machine load hits them alike. Success is re-checked here with the exact checker
+(:meth:`ArmValidity.is_valid` and :meth:`Visibility.seen`), not taken from the solver.
+
+Variants (``--variants``):
+
+``ours``         the default solver (constraint mode, up to 10 starts)
+``ours-1``       the default formulation, one start only
+``gradient``     the seed's baseline: one gradient descent on J from the start, accept J < 1
+``gradient-10``  the baseline with up to 9 random restarts
+``objective``    J as the objective instead of a constraint
+``monotone``     IPOPT's monotone barrier update instead of the adaptive one
+``warm``         IPOPT warm-started with the multipliers of the previous successful solve
+``mx-expand``    NLP built with MX and expanded to SX (``expand=True``)
+``mx``           NLP built with MX, not expanded
+``jit``          NLP functions compiled by CasADi's JIT (gcc, -O2)
+
+Run from the repository root::
+
+    python scripts/bench_viewpoint.py                       # room + course map, all variants
+    python scripts/bench_viewpoint.py --starts 5 --variants ours gradient
+
+Times are per solve, wall-clock and CPU (``time.process_time``); on a shared machine the CPU
+time is the fairer figure. ``--json FILE`` also writes every solve as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # IPOPT's OpenMP threads only contend here
+
+import numpy as np
+
+from planner.pathio import json_ready, write_json_atomic
+from planner.problem import Problem, load_problem
+from planner.viewpoint import Symbolics, ViewpointMode, ViewpointOptions, ViewpointSolver
+from planner.visibility import Visibility
+
+ROOT = Path(__file__).resolve().parents[1]
+COURSE = ROOT.parent / "shared" / "course-maps"
+DEFAULT_PROBLEMS = (ROOT / "problems" / "room_inspection.json", COURSE / "map_ip.json")
+
+VARIANTS: dict[str, ViewpointOptions] = {
+    "ours": ViewpointOptions(),
+    "ours-1": ViewpointOptions(max_starts=1),
+    "gradient": ViewpointOptions(mode=ViewpointMode.GRADIENT, max_starts=1),
+    "gradient-10": ViewpointOptions(mode=ViewpointMode.GRADIENT),
+    "objective": ViewpointOptions(mode=ViewpointMode.OBJECTIVE),
+    "monotone": ViewpointOptions(mu_strategy="monotone"),
+    "warm": ViewpointOptions(warm_multipliers=True),
+    "mx-expand": ViewpointOptions(symbolics=Symbolics.MX_EXPAND),
+    "mx": ViewpointOptions(symbolics=Symbolics.MX),
+    "jit": ViewpointOptions(jit=True),
+}
+
+
+def random_starts(problem: Problem, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` uniformly random valid configurations of the problem's arm."""
+    out: list[np.ndarray] = []
+    while sum(len(o) for o in out) < count:
+        q = rng.uniform(-np.pi, np.pi, size=(1024, problem.arm.n_joints))
+        out.append(q[problem.validity.is_valid(q)])
+    return np.concatenate(out)[:count]
+
+
+def bench_problem(path: Path, variants: list[str], n_starts: int, seed: int) -> list[dict[str, Any]]:
+    """Every variant on every (point, start) pair of one problem; one record per solve."""
+    problem = load_problem(path)
+    points = problem.inspection.points
+    starts = random_starts(problem, n_starts, np.random.default_rng(seed))
+    solvers: dict[str, ViewpointSolver] = {}
+    for name in variants:
+        solvers[name] = ViewpointSolver(problem.arm, problem.world, VARIANTS[name])
+        print(f"  built {name:12s} in {solvers[name].build_time_s:6.2f} s "
+              f"({solvers[name].n_variables} variables, {solvers[name].n_constraints} constraints)")
+    records = []
+    turn = 0
+    for i, target in enumerate(points):
+        check = Visibility(problem.arm, problem.world, target[None])
+        for k, q_ref in enumerate(starts):
+            turn += 1
+            order = variants[turn % len(variants):] + variants[: turn % len(variants)]
+            for name in order:
+                rng = np.random.default_rng([seed, i, k])
+                c0, t0 = time.process_time(), time.perf_counter()
+                r = solvers[name].solve(target, q_ref=q_ref, rng=rng)
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                ok = (r.config is not None and bool(problem.validity.is_valid(r.config))
+                      and bool(check.seen(r.config)[0]))
+                records.append({"problem": problem.name, "variant": name, "point": i, "start": k,
+                                "success": ok, "claimed": r.success, "wall_s": wall, "cpu_s": cpu,
+                                "iterations": r.iterations, "starts_used": r.starts_used,
+                                "build_s": solvers[name].build_time_s})
+    return records
+
+
+def summarise(records: list[dict[str, Any]], variants: list[str]) -> None:
+    """Print one row per variant."""
+    head = (f"{'variant':12s} {'success':>8s} {'1st start':>9s} {'starts':>6s} {'wall med':>8s} "
+            f"{'wall p90':>8s} {'cpu med':>7s} {'cpu p90':>7s} {'its med':>7s} {'build s':>7s}")
+    print(head)
+    for name in variants:
+        rows = [r for r in records if r["variant"] == name]
+        if not rows:
+            continue
+        ok = np.array([r["success"] for r in rows])
+        first = np.array([r["success"] and r["starts_used"] == 1 for r in rows])
+        wall = 1e3 * np.array([r["wall_s"] for r in rows])
+        cpu = 1e3 * np.array([r["cpu_s"] for r in rows])
+        its = np.array([r["iterations"] for r in rows])
+        mismatch = sum(r["success"] != r["claimed"] for r in rows)
+        print(f"{name:12s} {100 * ok.mean():7.2f}% {100 * first.mean():8.1f}% "
+              f"{np.mean([r['starts_used'] for r in rows]):6.2f} {np.median(wall):8.1f} "
+              f"{np.percentile(wall, 90):8.1f} {np.median(cpu):7.1f} {np.percentile(cpu, 90):7.1f} "
+              f"{np.median(its):7.0f} {rows[0]['build_s']:7.2f}"
+              + (f"  ({mismatch} claims differ from the re-check!)" if mismatch else ""))
+        failed = sorted({r["point"] for r in rows if not r["success"]})
+        if failed and name.startswith("ours"):
+            print(f"{'':12s} failed points: {failed}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--problems", nargs="+", type=Path, default=list(DEFAULT_PROBLEMS),
+                        help="problem files with inspection points (default: room + course map_ip)")
+    parser.add_argument("--starts", type=int, default=20, help="random valid starts per point (default 20)")
+    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                        help="variants to run (default: all)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
+    parser.add_argument("--json", type=Path, help="also write every solve here")
+    args = parser.parse_args()
+    if args.starts < 1:
+        parser.error("--starts must be >= 1")
+    all_records = []
+    for path in args.problems:
+        if not path.is_file():
+            print(f"skipping {path}: not found")
+            continue
+        print(f"{path.name}: {args.starts} starts per point, OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}")
+        records = bench_problem(path, args.variants, args.starts, args.seed)
+        summarise(records, args.variants)
+        all_records += records
+    if args.json is not None:
+        write_json_atomic(args.json, json_ready({"records": all_records, "seed": args.seed,
+                                                  "starts": args.starts}))
+
+
+if __name__ == "__main__":
+    main()
