@@ -10,6 +10,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -84,6 +85,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         seen = np.nonzero(problem.visibility.seen(problem.start))[0]
         lines.append(f"inspect   {problem.n_points} points, target coverage {problem.inspection.coverage:g}; "
                      f"the start sees {len(seen)}{' ' + _short_list(seen.tolist()) if len(seen) else ''}")
+        from planner.viewable import INFO_SEED, estimate_viewable
+
+        est = estimate_viewable(problem, rng=np.random.default_rng(INFO_SEED))
+        certain = f" ({len(est.reasons)} for certain)" if est.reasons else ""
+        lines.append(f"viewable  ≈ {est.count} of {problem.n_points} (sampling + IK); "
+                     f"unseeable: {_short_list(est.unseeable)}{certain}")
     else:
         lines.append("inspect   none")
     print("\n".join(lines))
@@ -178,7 +185,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     result = run_planner(problem, kind, options, args.seed)
     raw_cost, smoothed = result.cost, None
     if not args.no_smooth and len(result.path) >= 2:
-        result, smoothed = _smooth_result(problem, result, args.seed)
+        result, smoothed = _smooth_result(problem, result, args.seed, args.smooth_method)
     parts = [f"{kind.value}: {result.status.value} in {result.time_s:.3f} s",
              f"{result.iterations} iterations", f"{result.tree_size} vertices"]
     if len(result.path):
@@ -240,6 +247,8 @@ def _add_plan_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-smooth", action="store_true",
                    help="skip the post-processing (by default the path is shortened by `planner smooth`'s "
                    "default method; the path file keeps the planner's cost as raw_cost)")
+    p.add_argument("--smooth-method", choices=["shortcut", "nlp", "all"], default="all",
+                   help="post-processing method (see planner smooth; default all)")
     p.add_argument("--plot", metavar="PNG", help="write a picture of the world, tree(s) and path")
     p.add_argument("--gif", metavar="GIF", help="write an animation of the motion (.gif, or .mp4 with ffmpeg)")
     p.set_defaults(func=cmd_plan)
@@ -351,18 +360,25 @@ def _add_bench_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_bench)
 
 
-def _smooth_result(problem: Problem, result: PlanResult, seed: int) -> tuple[PlanResult, SmoothReport]:
-    """``result`` with its path post-processed (default method, seeded by ``seed``)."""
+def _smooth_result(problem: Problem, result: PlanResult, seed: int,
+                   method: str) -> tuple[PlanResult, SmoothReport]:
+    """``result`` with its path post-processed by ``method``, seeded by ``seed``."""
     import dataclasses
 
-    from planner.smoothing import smooth
+    from planner.smoothing import SmoothMethod, SmoothOptions, smooth
 
-    path, report = smooth(problem, result.path, rng=np.random.default_rng(seed))
-    seen = problem.visibility.seen(path).any(axis=0) if problem.n_points else np.zeros(0, bool)
+    path, report = smooth(problem, result.path, SmoothOptions(method=SmoothMethod(method)),
+                          rng=np.random.default_rng(seed))
+    if not problem.n_points:
+        return dataclasses.replace(result, path=path, cost=report.cost_after), report
+    rows = problem.visibility.seen(path)
+    first = np.where(rows.any(axis=0), rows.argmax(axis=0), -1)
+    extra = dict(result.extra)
+    if "new_seen" in extra:  # the waypoints changed: recompute where each point is first seen
+        extra["new_seen"] = [np.nonzero(first == k)[0].tolist() for k in range(len(path))]
     return dataclasses.replace(
-        result, path=path, cost=report.cost_after,
-        coverage=float(seen.mean()) if problem.n_points else result.coverage,
-        seen=tuple(int(i) for i in np.nonzero(seen)[0]) if problem.n_points else result.seen,
+        result, path=path, cost=report.cost_after, coverage=float((first >= 0).mean()),
+        seen=tuple(int(i) for i in np.nonzero(first >= 0)[0]), extra=extra,
     ), report
 
 
@@ -552,6 +568,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``planner`` console script; returns the exit status."""
+    # IPOPT's bundled OpenMP runs two threads, which is slower here for our small NLPs
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)

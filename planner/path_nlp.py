@@ -557,6 +557,7 @@ def resample(arm: Any, path: np.ndarray, n_waypoints: int,
     slots[0], slots[-1] = 0, n_waypoints - 1
     for i in range(1, len(slots)):            # strictly increasing, room left for the rest
         slots[i] = max(slots[i], slots[i - 1] + 1)
+    slots[-1] = n_waypoints - 1               # the forward pass may have pushed it past the end
     for i in range(len(slots) - 2, -1, -1):
         slots[i] = min(slots[i], slots[i + 1] - 1)
     out = np.empty((n_waypoints, U.shape[1]))

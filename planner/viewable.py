@@ -26,6 +26,8 @@ from planner.space import JointSpace
 DEFAULT_SAMPLES = 4000
 #: Viewpoint-solver starts per point that no sample saw.
 DEFAULT_IK_STARTS = 3
+#: Seed of the estimate ``planner info`` prints (the same problem always gets the same figure).
+INFO_SEED = 0
 #: Configurations per visibility call of the sampling pass (bounds the memory of one call).
 SAMPLE_CHUNK = 1024
 

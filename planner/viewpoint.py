@@ -172,8 +172,8 @@ class ViewpointOptions:
     max_time_s: float = 2.0
     max_iter: int = 100
     tol: float = 1e-3
-    acceptable_tol: float = 1e-1
-    acceptable_iter: int = 1
+    acceptable_tol: float = 1e-2
+    acceptable_iter: int = 3
     mu_strategy: str = "adaptive"
     reference_weight: float = 1e-3
     symbolics: Symbolics = Symbolics.SX
@@ -467,7 +467,7 @@ class ViewpointSolver:
         deadline = t0 + o.max_time_s
         iterations, status, used = 0, "", 0
         reason = f"no verified viewpoint from {o.max_starts} start(s)"
-        for start in self._starts(target, q_ref, rng):
+        for start in self._starts(target, q_ref, rng, check):
             if time.perf_counter() >= deadline:
                 reason = f"time budget of {o.max_time_s:g} s used up after {used} start(s)"
                 break
@@ -541,13 +541,14 @@ class ViewpointSolver:
         return np.clip(normalise(self.arm, q), self.arm.lower, self.arm.upper)
 
     def ranked_starts(self, target: np.ndarray, count: int = POOL_SHORTLIST,
-                      q_ref: np.ndarray | None = None) -> np.ndarray:
+                      q_ref: np.ndarray | None = None, check: Visibility | None = None) -> np.ndarray:
         """The constructive starts for ``target``: up to ``count`` configurations, best first.
 
         Candidates: the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost ``J``,
-        and :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target by
-        range and angle (``J <= 1``) with an unblocked sight segment come first, nearest to
-        ``q_ref`` first; the rest follow by ``J``, plus :data:`OCCLUSION_PENALTY` when blocked.
+        and :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target
+        (exact check; ``check`` is a :class:`Visibility` of the target, built when ``None``) come
+        first, nearest to ``q_ref`` first; the rest follow by ``J``, plus
+        :data:`OCCLUSION_PENALTY` when the sight segment is blocked by an obstacle.
         """
         J = self._pool_cost(target)
         short = min(POOL_SHORTLIST, len(J))
@@ -558,7 +559,8 @@ class ViewpointSolver:
         ee = np.vstack((self.arm.end_effector(extra).reshape(-1, 2), self._pool_ee[idx]))
         J = np.concatenate((viewing_cost(self.arm, extra, target).reshape(-1), J[idx]))
         blocked = self.world.segments_blocked(ee, np.broadcast_to(target, ee.shape))
-        good = (J <= 1.0) & ~blocked
+        check = check if check is not None else Visibility(self.arm, self.world, target[None, :])
+        good = check.seen(cand)[:, 0]
         score = J + OCCLUSION_PENALTY * blocked
         if q_ref is not None and good.any():
             d = joint_delta(self.arm, cand, q_ref)
@@ -597,8 +599,8 @@ class ViewpointSolver:
             have += len(ok)
         return np.concatenate(found)[:count]
 
-    def _starts(self, target: np.ndarray, q_ref: np.ndarray | None,
-                rng: np.random.Generator) -> Iterator[np.ndarray]:
+    def _starts(self, target: np.ndarray, q_ref: np.ndarray | None, rng: np.random.Generator,
+                check: Visibility) -> Iterator[np.ndarray]:
         """Starts in order: the constructive ones (:meth:`ranked_starts`), then random valid ones.
 
         The gradient-descent baseline starts, as the seed did, from the reference itself.
@@ -607,7 +609,7 @@ class ViewpointSolver:
             if q_ref is not None:
                 yield q_ref
         else:
-            yield from self.ranked_starts(target, self.options.max_starts, q_ref)
+            yield from self.ranked_starts(target, self.options.max_starts, q_ref, check)
         while True:
             q = self.random_valid(rng, 1)
             if len(q) == 0:

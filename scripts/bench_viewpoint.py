@@ -24,12 +24,14 @@ Run from the repository root::
     python scripts/bench_viewpoint.py --starts 5 --variants ours gradient
 
 Times are per solve, wall-clock and CPU (``time.process_time``); on a shared machine the CPU
-time is the fairer figure. ``--json FILE`` also writes every solve as JSON.
+time is the fairer figure. ``moved`` is the median joint-space distance (radians) from the
+start ``q_ref`` to the answer. ``--json FILE`` also writes every solve as JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 from pathlib import Path
@@ -39,6 +41,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # IPOPT's OpenMP threads only con
 
 import numpy as np
 
+from planner.metrics import Metric, distance
 from planner.pathio import json_ready, write_json_atomic
 from planner.problem import Problem, load_problem
 from planner.viewpoint import Symbolics, ViewpointMode, ViewpointOptions, ViewpointSolver
@@ -95,8 +98,10 @@ def bench_problem(path: Path, variants: list[str], n_starts: int, seed: int) -> 
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 ok = (r.config is not None and bool(problem.validity.is_valid(r.config))
                       and bool(check.seen(r.config)[0]))
+                moved = float(distance(problem.arm, q_ref, r.config, Metric.CSPACE)) if ok else None
                 records.append({"problem": problem.name, "variant": name, "point": i, "start": k,
                                 "success": ok, "claimed": r.success, "wall_s": wall, "cpu_s": cpu,
+                                "moved_rad": moved,
                                 "iterations": r.iterations, "starts_used": r.starts_used,
                                 "build_s": solvers[name].build_time_s})
     return records
@@ -105,7 +110,7 @@ def bench_problem(path: Path, variants: list[str], n_starts: int, seed: int) -> 
 def summarise(records: list[dict[str, Any]], variants: list[str]) -> None:
     """Print one row per variant."""
     head = (f"{'variant':12s} {'success':>8s} {'1st start':>9s} {'starts':>6s} {'wall med':>8s} "
-            f"{'wall p90':>8s} {'cpu med':>7s} {'cpu p90':>7s} {'its med':>7s} {'build s':>7s}")
+            f"{'wall p90':>8s} {'cpu med':>7s} {'cpu p90':>7s} {'its med':>7s} {'moved':>6s} {'build s':>7s}")
     print(head)
     for name in variants:
         rows = [r for r in records if r["variant"] == name]
@@ -117,10 +122,11 @@ def summarise(records: list[dict[str, Any]], variants: list[str]) -> None:
         cpu = 1e3 * np.array([r["cpu_s"] for r in rows])
         its = np.array([r["iterations"] for r in rows])
         mismatch = sum(r["success"] != r["claimed"] for r in rows)
+        moved = [r["moved_rad"] for r in rows if r["moved_rad"] is not None]
         print(f"{name:12s} {100 * ok.mean():7.2f}% {100 * first.mean():8.1f}% "
               f"{np.mean([r['starts_used'] for r in rows]):6.2f} {np.median(wall):8.1f} "
               f"{np.percentile(wall, 90):8.1f} {np.median(cpu):7.1f} {np.percentile(cpu, 90):7.1f} "
-              f"{np.median(its):7.0f} {rows[0]['build_s']:7.2f}"
+              f"{np.median(its):7.0f} {np.median(moved) if moved else math.nan:6.2f} {rows[0]['build_s']:7.2f}"
               + (f"  ({mismatch} claims differ from the re-check!)" if mismatch else ""))
         failed = sorted({r["point"] for r in rows if not r["success"]})
         if failed and name.startswith("ours"):

@@ -340,3 +340,19 @@ def test_cli_plan_smooths_by_default(tmp_path, problems_dir, room_motion):
     assert b["cost"] < b["raw_cost"]
     assert b["smoothing"]["cost_after"] == pytest.approx(b["cost"])
     assert main(["check", room, str(smoothed)]) == 0
+
+
+def test_resample_keeps_crowded_knots_in_range():
+    """Knots bunched at the end of the arc must still get distinct slots inside the output."""
+    from planner.arm import Arm
+    from planner.path_nlp import resample
+
+    arm = Arm()
+    path = np.zeros((10, 4))
+    path[1:, 0] = 1.0          # all the motion happens in the first segment
+    path[5:, 1] = 1e-9         # later waypoints are (almost) where the first segment ends
+    out, slots = resample(arm, path, 6, knots=np.array([5, 6, 7, 8]))
+    assert out.shape == (6, 4)
+    assert list(slots) == sorted(set(slots.tolist())) and slots[0] == 0 and slots[-1] == 5
+    for knot, slot in zip([0, 5, 6, 7, 8, 9], slots):
+        np.testing.assert_allclose(out[slot], path[knot], atol=1e-12)

@@ -84,10 +84,11 @@ def test_answer_stays_at_a_reference_that_already_sees_the_target(room_inspectio
     solver = get_solver(room_inspection.arm, room_inspection.world)
     first = solver.solve(target, q_ref=start_configs(room_inspection, 1, seed=3)[0])
     assert first.success
-    # with a looser margin the reference itself is feasible, so it is the optimum
+    # with a looser margin the reference itself is feasible, so it is the optimum (up to
+    # IPOPT's tolerances: the benchmark of this case measures 0.004 rad median, 0.015 max)
     again = solver.solve(target, q_ref=first.config, margin=0.05)
     assert again.success
-    assert distance(room_inspection.arm, first.config, again.config, Metric.CSPACE) < 1e-2
+    assert distance(room_inspection.arm, first.config, again.config, Metric.CSPACE) < 0.05
 
 
 def test_the_answer_is_near_the_reference(room_inspection: Problem) -> None:
