@@ -3,11 +3,13 @@
 Every function here builds *symbolic* expressions and works with either CasADi symbol type
 (``SX``, or ``MX`` to be expanded); none of them solves anything. Conventions:
 
-* A 2-D point is a pair ``(x, y)`` of scalar expressions or floats (workspace units), so
-  constant geometry (obstacle vertices) and symbolic geometry (joint positions) mix freely.
+* A 2-D point is a pair ``(x, y)`` of scalar expressions or floats, so constant geometry
+  (obstacle vertices) and symbolic geometry (joint positions) mix freely. Lengths are in the
+  unit of the arm and world given: workspace units, or e.g. the arm's reach after
+  :func:`scaled_geometry` (which NLPs should use: it keeps every quantity of order one).
 * Clearance constraints are written as expressions ``g`` that must satisfy ``g >= 0``; their
-  values are in workspace units (signed distances to a separating line), so they share one
-  scale with the geometry.
+  values are lengths (signed distances to a separating line), so they share one scale with
+  the geometry.
 * Angles are radians. Wrapping is smooth (``atan2`` of ``sin``/``cos``), never a modulo.
 
 The clearance model is the *separating line*: two convex sets are disjoint iff some line
