@@ -129,7 +129,7 @@ class InspectionOptions:
     min_goal_bias: float = 0.05
     max_goal_bias: float = 0.5
     target: TargetHeuristic = TargetHeuristic.NEAREST_UNSEEN
-    round_iterations: int | None = 200
+    round_iterations: int | None = 20
     rewire: Rewire = Rewire.NONE
     stall_reset_iterations: int | None = 1000
     metric: Metric = Metric.JOINTS

@@ -30,8 +30,11 @@ baseline of ``scripts/bench_viewpoint.py``.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import os
+import tempfile
 import time
 import weakref
 from collections.abc import Iterator
@@ -150,8 +153,6 @@ class ViewpointOptions:
         Expression type of the NLP.
     jit
         Compile the NLP's functions with CasADi's JIT (needs a C compiler; see the benchmark).
-    warm_multipliers
-        Start IPOPT from the multipliers of the previous successful solve of this solver.
     pool_size
         Valid configurations sampled once per solver to rank constructive starts from.
     pool_seed
@@ -178,7 +179,6 @@ class ViewpointOptions:
     reference_weight: float = 1e-3
     symbolics: Symbolics = Symbolics.SX
     jit: bool = False
-    warm_multipliers: bool = False
     pool_size: int = DEFAULT_POOL_SIZE
     pool_seed: int = 0
     gd_step: float = 0.01
@@ -272,7 +272,7 @@ def _cost_from(arm: Arm, ee: np.ndarray, heading: np.ndarray, target: np.ndarray
 
 @dataclass
 class _Nlp:
-    """A built NLP: solver, initial-guess function, bounds, and the last multipliers."""
+    """A built NLP: solver, initial-guess function and bounds."""
 
     solver: ca.Function
     init: ca.Function
@@ -280,8 +280,6 @@ class _Nlp:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    lam_x: np.ndarray | None = None
-    lam_g: np.ndarray | None = None
 
 
 class ViewpointSolver:
@@ -394,15 +392,21 @@ class ViewpointSolver:
             "ipopt.acceptable_constr_viol_tol": max(ACCEPTABLE_VIOLATION_FRACTION * c, MIN_VIOLATION_TOL),
             "ipopt.mu_strategy": o.mu_strategy,
         }
-        if o.warm_multipliers:
-            opts["ipopt.warm_start_init_point"] = "yes"
         if o.symbolics is Symbolics.MX_EXPAND:
             opts["expand"] = True
+        jit_name = f"viewpoint_jit_{os.getpid()}_{id(self)}"
+        jit_dir = os.path.join(tempfile.gettempdir(), "")
         if o.jit:
-            opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
+            opts.update({"jit": True, "compiler": "shell", "jit_name": jit_name, "jit_temp_suffix": False,
+                         "jit_options": {"flags": ["-O2"], "directory": jit_dir}})
         for key, value in o.ipopt_options:
             opts[f"ipopt.{key}"] = value
         solver = ca.nlpsol("viewpoint", "ipopt", b.nlp(objective), opts)
+        if o.jit:
+            # CasADi 3.8 writes the generated source to the working directory but cleans it up
+            # (at exit) in the compiler's directory: move it there
+            with contextlib.suppress(OSError):
+                os.replace(f"{jit_name}.c", f"{jit_dir}{jit_name}.c")
         init = b.init_function()
         if o.symbolics is not Symbolics.SX:
             init = init.expand()
@@ -496,12 +500,8 @@ class ViewpointSolver:
         p = np.concatenate((target_s, q_ref, [margin], target_margins))
         args: dict[str, Any] = {"x0": nlp.init(start, p), "p": p, "lbx": nlp.lbx, "ubx": nlp.ubx,
                                 "lbg": nlp.lbg, "ubg": nlp.ubg}
-        if self.options.warm_multipliers and nlp.lam_g is not None:
-            args["lam_x0"], args["lam_g0"] = nlp.lam_x, nlp.lam_g
         sol = nlp.solver(**args)
         stats = nlp.solver.stats()
-        if self.options.warm_multipliers and stats.get("success", False):
-            nlp.lam_x, nlp.lam_g = np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
         q = np.asarray(sol["x"]).ravel()[: self.arm.n_joints]
         return q, int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
 

@@ -26,8 +26,9 @@ before, so the answers are exactly those of testing every sight segment against 
 occluder (closed segments: touching and collinear overlap block). The screen never drops a
 touching pair: the slack is far above the rounding of the bearings, occluders closer to the
 camera than :data:`NEAR_FRACTION` of the world's scale cover every bearing, and a side counts
-as strict only when its magnitude exceeds :data:`SIDE_CERTAIN`. Calls with fewer than
-:data:`SCREEN_MIN_TESTS` (segment, occluder) pairs skip the screen and test every pair. The
+as strict only when its magnitude exceeds :data:`SIDE_CERTAIN`. Calls where the screen would
+cost more than it saves (few segment-occluder pairs, see :data:`SCREEN_MIN_TESTS` and
+:data:`SCREEN_CELLS_PER_TEST`) skip it and test every pair. The
 obstacle-membership test of the camera (a segment meeting no edge may lie inside an obstacle)
 is asked only for cameras inside an obstacle's bounding box.
 
@@ -60,8 +61,12 @@ NEAR_FRACTION = 1e-6
 SIDE_CERTAIN = 1e-150
 
 #: Below this many (sight segment, occluder) pairs in one call every pair gets the exact test:
-#: the screen's fixed cost (tables for every configuration) would exceed what it saves.
+#: the screen's fixed cost would exceed what it saves.
 SCREEN_MIN_TESTS = 8192
+#: The screen is also skipped when its tables (``BEARING_BINS`` x occluders, rounded up to a
+#: word, per configuration) would have more than this many cells per exact test it could save:
+#: few candidate segments per configuration, as with a short camera range.
+SCREEN_CELLS_PER_TEST = 16
 
 #: Bits per bitset word.
 _WORD_BITS = 64
@@ -171,7 +176,8 @@ class _OcclusionScreen:
 
         ``joints`` are the configurations' joint positions ``(B, n + 1, 2)``, ``bearing`` the
         bearings ``(K,)`` of the segments (radians) and ``bi`` sorted, as from ``np.nonzero``.
-        Fewer than :data:`SCREEN_MIN_TESTS` segment-occluder pairs are all tested exactly.
+        Small jobs (see :data:`SCREEN_MIN_TESTS`, :data:`SCREEN_CELLS_PER_TEST`) test every
+        segment-occluder pair exactly.
         """
         ee = joints[:, -1, :]
         new_row = np.empty(len(bi), dtype=bool)
@@ -182,7 +188,9 @@ class _OcclusionScreen:
         qa, qb = self._occluders(joints[rows])
         # a segment that meets no edge lies wholly inside or outside each obstacle
         hit = self._in_obstacle(ee_r)[local] if self.n_edges else np.zeros(len(bi), dtype=bool)
-        if len(bi) * self.n_occluders < SCREEN_MIN_TESTS:
+        tests = len(bi) * self.n_occluders
+        cells = len(rows) * BEARING_BINS * self._padded
+        if tests < SCREEN_MIN_TESTS or tests * SCREEN_CELLS_PER_TEST < cells:
             e, p = ee[bi, None, :], self.points[pi, None, :]
             return hit | segments_intersect(e, p, qa[local], qb[local]).any(axis=1)
         maybe = self._bearing_table(ee_r, qa, qb)[local, np.minimum(_bearing_bin(bearing), BEARING_BINS - 1)]

@@ -34,6 +34,8 @@ ABLATION: dict[str, dict[str, Any]] = {
     "static goal bias 0.2": {"dynamic_goal_bias": False, "goal_bias": 0.2},
     "no rounds": {"round_iterations": None},
     "rounds of 50": {"round_iterations": 50},
+    "rounds of 20": {"round_iterations": 20},
+    "rounds of 200": {"round_iterations": 200},
     "rewire v1": {"rewire": "v1"},
     "rewire v2": {"rewire": "v2"},
     "no stall reset": {"stall_reset_iterations": None},
@@ -88,6 +90,7 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=30.0)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--ablation", action="store_true")
+    parser.add_argument("--only", nargs="*", default=None, help="ablation variants to run (default all)")
     parser.add_argument("--ablation-seeds", type=int, default=20)
     parser.add_argument("--out", type=Path, default=None, help="also write one JSON line per run here")
     args = parser.parse_args()
@@ -103,6 +106,8 @@ def main() -> None:
                     labels.append(f"{p.stem} {kind} coverage {cov:g}")
         if args.ablation:
             for name, opts in ABLATION.items():
+                if args.only is not None and name not in args.only:
+                    continue
                 for s in range(args.ablation_seeds):
                     jobs.append((str(p), "rrt-inspect", {"coverage": 1.0, "max_time_s": args.time_limit, **opts}, s))
                     labels.append(f"{p.stem} rrt-inspect [{name}]")

@@ -13,7 +13,6 @@ Variants (``--variants``):
 ``gradient-10``  the baseline with up to 9 random restarts
 ``objective``    J as the objective instead of a constraint
 ``monotone``     IPOPT's monotone barrier update instead of the adaptive one
-``warm``         IPOPT warm-started with the multipliers of the previous successful solve
 ``mx-expand``    NLP built with MX and expanded to SX (``expand=True``)
 ``mx``           NLP built with MX, not expanded
 ``jit``          NLP functions compiled by CasADi's JIT (gcc, -O2)
@@ -58,7 +57,6 @@ VARIANTS: dict[str, ViewpointOptions] = {
     "gradient-10": ViewpointOptions(mode=ViewpointMode.GRADIENT),
     "objective": ViewpointOptions(mode=ViewpointMode.OBJECTIVE),
     "monotone": ViewpointOptions(mu_strategy="monotone"),
-    "warm": ViewpointOptions(warm_multipliers=True),
     "mx-expand": ViewpointOptions(symbolics=Symbolics.MX_EXPAND),
     "mx": ViewpointOptions(symbolics=Symbolics.MX),
     "jit": ViewpointOptions(jit=True),

@@ -9,6 +9,8 @@ and along the arm's own links, where a careless screen would drop touching pairs
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -43,11 +45,20 @@ def plain_seen(vis: Visibility, q: np.ndarray) -> np.ndarray:
     return cand
 
 
+@contextmanager
+def screen_forced(on: bool) -> Iterator[None]:
+    """Every call screened (``on``) or none (whatever the size of the job)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(visibility, "SCREEN_MIN_TESTS", 0 if on else 10**12)
+        mp.setattr(visibility, "SCREEN_CELLS_PER_TEST", 10**12)
+        yield
+
+
 @pytest.fixture(params=["screened", "direct"])
-def mode(request, monkeypatch) -> str:
+def mode(request) -> Iterator[str]:
     """Run a test with the screen forced on for every call, and with it off."""
-    monkeypatch.setattr(visibility, "SCREEN_MIN_TESTS", 0 if request.param == "screened" else 10**12)
-    return request.param
+    with screen_forced(request.param == "screened"):
+        yield request.param
 
 
 def square(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
@@ -122,12 +133,8 @@ def test_random_worlds_agree_with_the_plain_test(data: st.DataObject) -> None:
     xmin, ymin, xmax, ymax = world.bounds
     pts = np.column_stack((rng.uniform(xmin, xmax, 40), rng.uniform(ymin, ymax, 40)))
     pts = np.vstack((pts, world.edge_a[:10]))  # obstacle corners: touching sight segments
-    saved = visibility.SCREEN_MIN_TESTS
-    try:
-        for forced in (0, 10**12):  # (hypothesis cannot use the function-scoped fixture)
-            visibility.SCREEN_MIN_TESTS = forced
+    for on in (True, False):
+        with screen_forced(on):
             for occl in (False, True):
                 vis = Visibility(arm, world, pts, self_occlusion=occl)
                 np.testing.assert_array_equal(vis.seen(q), plain_seen(vis, q))
-    finally:
-        visibility.SCREEN_MIN_TESTS = saved
