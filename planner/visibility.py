@@ -22,15 +22,15 @@ bearing lies in that interval, and — for obstacle edges — only if its two en
 on the same side of the edge's line; the sides of the inspection points do not depend on the
 configuration and are computed once, at construction. The few (sight segment, occluder) pairs
 left get the exact test of :func:`planner.geometry.segments_intersect` on the same numbers as
-before, so the answers are exactly those of testing every sight segment against every
+an unscreened test, so the answers are exactly those of testing every sight segment against every
 occluder (closed segments: touching and collinear overlap block). The screen never drops a
 touching pair: the slack is far above the rounding of the bearings, occluders closer to the
 camera than :data:`NEAR_FRACTION` of the world's scale cover every bearing, and a side counts
 as strict only when its magnitude exceeds :data:`SIDE_CERTAIN`. Calls where the screen would
 cost more than it saves (few segment-occluder pairs, see :data:`SCREEN_MIN_TESTS` and
-:data:`SCREEN_CELLS_PER_TEST`) skip it and test every pair. The
-obstacle-membership test of the camera (a segment meeting no edge may lie inside an obstacle)
-is asked only for cameras inside an obstacle's bounding box.
+:data:`SCREEN_CELLS_PER_TEST`) skip it and test every pair. The obstacle-membership test of
+the camera (a segment meeting no edge may lie inside an obstacle) is asked only for cameras
+inside an obstacle's bounding box.
 
 ``scripts/bench_visibility.py`` measures the speed against the unscreened test.
 """

@@ -91,7 +91,7 @@ def bench(problem: Problem, args: argparse.Namespace, rng: np.random.Generator) 
     print(f"\n{problem.name}: {n_pts} points, {problem.world.n_edges} edges, {problem.arm.n_joints} links, "
           f"self-occlusion {'on' if vis.self_occlusion else 'off'}; {fast.mean():.3f} of pairs seen; "
           f"answers {'identical' if agree else 'DIFFER'}; construction {1e3 * build:.2f} ms")
-    print(f"{'batch':>6} {'baseline pairs/s':>17} {'screened pairs/s':>17} {'speed-up':>9}")
+    print(f"{'batch':>6} {'unscreened pairs/s':>19} {'Visibility pairs/s':>19} {'speed-up':>9}")
     for size in args.batch:
         # as many batches as fit in the configurations drawn, so small batches are timed over
         # many calls (a planner's pattern) and large ones over one
@@ -99,7 +99,7 @@ def bench(problem: Problem, args: argparse.Namespace, rng: np.random.Generator) 
         pairs = sum(len(c) for c in chunks) * n_pts
         t_slow = median_time(lambda chunks=chunks: [baseline_seen(vis, c) for c in chunks], args.repeats)
         t_fast = median_time(lambda chunks=chunks: [vis.seen(c) for c in chunks], args.repeats)
-        print(f"{size:>6} {pairs / t_slow:>17.3g} {pairs / t_fast:>17.3g} {t_slow / t_fast:>8.1f}x")
+        print(f"{size:>6} {pairs / t_slow:>19.3g} {pairs / t_fast:>19.3g} {t_slow / t_fast:>8.1f}x")
     return agree
 
 
