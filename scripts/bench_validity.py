@@ -15,29 +15,16 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from benchlib import median_time
 
 from planner import reference
 from planner.problem import Problem, load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 DEFAULT_PROBLEMS = (PROBLEMS / "room_motion.json", PROBLEMS / "cluttered_motion.json")
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``fn()`` over ``repeats`` runs after one warm-up (seconds)."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def short_motions(problem: Problem, count: int, max_step: float,

@@ -14,13 +14,11 @@ Usage: ``python scripts/bench_visibility.py [--problem FILE ...] [--batch 1 16 1
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from benchlib import median_time
 
 from planner.arm import wrap_angle
 from planner.geometry import segments_intersect
@@ -31,17 +29,6 @@ from planner.visibility import Visibility
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 DEFAULT_PROBLEMS = (PROBLEMS / "room_inspection.json", PROBLEMS / "iris_like.json")
 DEFAULT_BATCHES = (1, 16, 1000)
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``fn()`` over ``repeats`` runs after one warm-up (seconds)."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def baseline_seen(vis: Visibility, q: np.ndarray) -> np.ndarray:
