@@ -371,11 +371,10 @@ def _smooth_result(problem: Problem, result: PlanResult, seed: int,
                           rng=np.random.default_rng(seed))
     if not problem.n_points:
         return dataclasses.replace(result, path=path, cost=report.cost_after), report
-    rows = problem.visibility.seen(path)
-    first = np.where(rows.any(axis=0), rows.argmax(axis=0), -1)
+    first = problem.visibility.first_seen(path)
     extra = dict(result.extra)
     if "new_seen" in extra:  # the waypoints changed: recompute where each point is first seen
-        extra["new_seen"] = [np.nonzero(first == k)[0].tolist() for k in range(len(path))]
+        extra["new_seen"] = problem.visibility.new_seen(path)
     return dataclasses.replace(
         result, path=path, cost=report.cost_after, coverage=float((first >= 0).mean()),
         seen=tuple(int(i) for i in np.nonzero(first >= 0)[0]), extra=extra,

@@ -43,6 +43,7 @@ from planner.rrt import DEFAULT_STEP, Extension, check_budgets, check_step, opti
 from planner.space import SpaceInformation
 from planner.tree import SearchTree
 from planner.viewpoint import ViewpointOptions, get_solver
+from planner.visibility import Visibility
 
 log = logging.getLogger(__name__)
 
@@ -431,13 +432,9 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
             gained_count = tree.count[0]
 
     path = np.vstack([*prefix, tree.path_to(tree.best)[1:]])
-    seen_rows = vis.seen(path)
-    coverage = float(seen_rows.any(axis=0).mean())
-    first = np.full(n_pts, -1)
-    for k in range(len(path)):
-        new = (first < 0) & seen_rows[k]
-        first[new] = k
-    new_seen = [np.nonzero(first == k)[0].tolist() for k in range(len(path))]
+    first = vis.first_seen(path)
+    coverage = float((first >= 0).mean())
+    new_seen = vis.new_seen(path)
     seen = tuple(int(i) for i in np.nonzero(first >= 0)[0])
     trees = (Tree(configs=tree.tree.configs.copy(), parents=tree.tree.parents.copy()),)
     return PlanResult(
@@ -476,7 +473,7 @@ def _pick_target(heuristic: TargetHeuristic, rng: np.random.Generator, points: n
     return int(cand[rng.integers(len(cand))])
 
 
-def _add(si: SpaceInformation, tree: _InspectionTree, qs: np.ndarray, parent: int, vis,
+def _add(tree: _InspectionTree, qs: np.ndarray, parent: int, vis: Visibility,
          seen_of: dict[int, int]) -> list[int]:
     rows = vis.seen(qs)
     bits = [bits_of(r) for r in rows]
@@ -487,17 +484,17 @@ def _add(si: SpaceInformation, tree: _InspectionTree, qs: np.ndarray, parent: in
 
 
 def _extend_once(si: SpaceInformation, tree: _InspectionTree, q_rand: np.ndarray, options: InspectionOptions,
-                 vis, seen_of: dict[int, int]) -> list[int]:
+                 vis: Visibility, seen_of: dict[int, int]) -> list[int]:
     """One E1/E2 extension toward a uniform sample; the new vertex index in a list, or ``[]``."""
     i_near, _ = tree.tree.nearest(q_rand)
     q_near = tree.tree.configs[i_near]
     q_new = q_rand if options.extend is Extension.E1 else si.space.steer(q_near, q_rand, options.step)
     if not si.motions_valid(q_near[None], q_new[None])[0]:
         return []
-    return _add(si, tree, q_new[None], i_near, vis, seen_of)
+    return _add(tree, q_new[None], i_near, vis, seen_of)
 
 
-def _extend_connect(si: SpaceInformation, tree: _InspectionTree, q_goal: np.ndarray, step: float, vis,
+def _extend_connect(si: SpaceInformation, tree: _InspectionTree, q_goal: np.ndarray, step: float, vis: Visibility,
                     seen_of: dict[int, int]) -> list[int]:
     """Greedy steps from the nearest vertex toward ``q_goal``; the valid prefix is added."""
     i_near, _ = tree.tree.nearest(q_goal)
@@ -508,4 +505,4 @@ def _extend_connect(si: SpaceInformation, tree: _InspectionTree, q_goal: np.ndar
     keep = int(bad[0]) if len(bad) else len(chain)
     if keep == 0:
         return []
-    return _add(si, tree, chain[:keep], i_near, vis, seen_of)
+    return _add(tree, chain[:keep], i_near, vis, seen_of)

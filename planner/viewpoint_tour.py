@@ -343,8 +343,7 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
     if best_path is None:
         best_path = start[None].copy()
         best_cov = float(start_seen.mean())
-    seen_rows = vis.seen(best_path)
-    seen_any = seen_rows.any(axis=0)
+    seen_any = vis.first_seen(best_path) >= 0
     coverage = float(seen_any.mean())
     if round(coverage * n_pts) >= needed_total:
         status, reason = Status.SOLVED, f"saw {int(seen_any.sum())}/{n_pts} points"
@@ -352,16 +351,13 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
         never = [int(i) for i in pts if not (start_seen[i] or (len(cand) and cand.seen[:, i].any()))]
         reason = (f"saw {int(seen_any.sum())}/{n_pts} points; no viewpoint found for {never}"
                   if never else f"saw {int(seen_any.sum())}/{n_pts} points before the budget ran out")
-    first = np.full(n_pts, -1)
-    for k in range(len(best_path)):
-        first[(first < 0) & seen_rows[k]] = k
     unseeable = sorted(int(i) for i, why in unseeable_reasons.items() if why is not None)
     return PlanResult(
         path=best_path, status=status, cost=path_cost(arm, best_path, Metric.JOINTS), iterations=rounds,
         time_s=time.perf_counter() - t0, tree_size=len(cand), reason=reason, coverage=coverage,
         seen=tuple(int(i) for i in np.nonzero(seen_any)[0]), planner="viewpoint-tour",
         options=options_dict(dataclasses.replace(options, viewpoint=None)),
-        extra={"new_seen": [np.nonzero(first == k)[0].tolist() for k in range(len(best_path))],
+        extra={"new_seen": vis.new_seen(best_path),
                "first_solution_s": first_solution_s, "raw_cost": best_raw_cost,
                "candidates": len(cand), "connections": connections, "rrt_connections": rrt_connections,
                "unseeable_points": unseeable, "target_coverage": frac},

@@ -275,6 +275,16 @@ class Visibility:
             cand[bi[blocked], pi[blocked]] = False
         return cand
 
+    def first_seen(self, configs: np.ndarray) -> np.ndarray:
+        """For every point, the index of the first waypoint of a path that sees it (``-1``: none)."""
+        rows = self.seen(np.atleast_2d(configs))
+        return np.where(rows.any(axis=0), rows.argmax(axis=0), -1)
+
+    def new_seen(self, configs: np.ndarray) -> list[list[int]]:
+        """Per waypoint of a path, the indices of the points first seen there."""
+        first = self.first_seen(configs)
+        return [np.nonzero(first == k)[0].tolist() for k in range(len(np.atleast_2d(configs)))]
+
     def coverage(self, configs: np.ndarray) -> tuple[float, np.ndarray]:
         """Coverage of a path: fraction of points seen from at least one waypoint, and their indices."""
         if self.n_points == 0:

@@ -187,3 +187,22 @@ def test_heading_offsets_wrap_symmetrically() -> None:
     margin = np.abs(np.abs(wrap_angle(off)) - PROBE.fov / 2) > 1e-9
     assert np.array_equal(np.array(vis_l)[margin], np.array(vis_r)[margin])
     assert np.array_equal(np.array(vis_l)[margin], (off <= PROBE.fov / 2)[margin])
+
+
+def test_first_seen_and_new_seen_match_a_plain_scan(problems_dir):
+    from planner.problem import load_problem
+
+    problem = load_problem(problems_dir / "room_inspection.json")
+    vis = problem.visibility
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-np.pi, np.pi, size=(4000, 4))
+    path = qs[vis.seen(qs).any(axis=1)][:12]
+    assert len(path) == 12
+    rows = vis.seen(path)
+    expect = [-1] * vis.n_points
+    for k, row in enumerate(rows):
+        for i in np.nonzero(row)[0]:
+            if expect[i] < 0:
+                expect[i] = k
+    assert vis.first_seen(path).tolist() == expect
+    assert vis.new_seen(path) == [[i for i, k in enumerate(expect) if k == w] for w in range(len(path))]
