@@ -1,0 +1,115 @@
+"""Recorded planner outputs that a refactoring must reproduce byte for byte.
+
+Every planner runs on every bundled problem it applies to, seeds 0-2, bounded by iteration
+counts (the time caps are far away), and the path file it would write is kept under
+``tests/golden/`` without its wall-clock fields. ``PLANNER_RECORD_GOLDEN=1 pytest
+tests/test_golden.py`` records them anew; only do that for a change that means to alter results.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+GOLDEN = Path(__file__).resolve().parent / "golden"
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+SEEDS = (0, 1, 2)
+#: Far beyond what the iteration budgets need, so that only the counts decide a run.
+TIME_CAP_S = 600.0
+
+MOTION_PROBLEMS = ("room_motion", "cluttered_motion")
+INSPECTION_PROBLEMS = ("room_inspection", "snake_inspection", "iris_like")
+#: Planner -> iteration budget per problem kind.
+MOTION_PLANNERS = {"rrt-connect": 20_000, "rrt": 20_000}
+OMPL_PLANNERS = ("ompl:RRTConnect", "ompl:RRT", "ompl:KPIECE1")
+INSPECTION_BUDGETS = {
+    ("rrt-inspect", "room_inspection"): 3000,
+    ("rrt-inspect", "snake_inspection"): 1500,
+    ("rrt-inspect", "iris_like"): 200,
+    ("viewpoint-tour", "room_inspection"): 3,
+    ("viewpoint-tour", "snake_inspection"): 2,
+    ("viewpoint-tour", "iris_like"): 1,
+}
+#: Planner options besides the budgets: the tour's inner stages get time caps as far away.
+EXTRA_OPTIONS = {"viewpoint-tour": {"connect_time_s": TIME_CAP_S, "smooth_time_s": TIME_CAP_S}}
+#: (problem, smoothing method) pairs whose smoothed path is recorded too.
+SMOOTHED = (("room_motion", "all"), ("room_inspection", "shortcut"))
+#: Keys holding wall-clock measurements, dropped wherever they occur.
+TIMING_KEYS = frozenset({"time_s", "smooth_time_s", "first_solution_s", "build_time_s", "solve_time_s",
+                         "times", "stage_times"})
+
+
+@dataclass(frozen=True)
+class Case:
+    """One recorded run: a planner on a problem with a seed, optionally smoothed after."""
+
+    problem: str
+    planner: str
+    seed: int
+    iterations: int
+    smooth: str | None = None
+
+    @property
+    def name(self) -> str:
+        tail = f"__smooth-{self.smooth}" if self.smooth else ""
+        return f"{self.problem}__{self.planner.replace(':', '-')}__{self.seed}{tail}"
+
+
+def cases() -> list[Case]:
+    """Every recorded case."""
+    out = []
+    for seed in SEEDS:
+        for prob in MOTION_PROBLEMS:
+            for kind, iters in MOTION_PLANNERS.items():
+                out.append(Case(prob, kind, seed, iters))
+            for kind in OMPL_PLANNERS:
+                out.append(Case(prob, kind, seed, 20_000))
+        for (kind, prob), iters in INSPECTION_BUDGETS.items():
+            out.append(Case(prob, kind, seed, iters))
+        for prob, method in SMOOTHED:
+            kind = "rrt-connect" if prob in MOTION_PROBLEMS else "rrt-inspect"
+            iters = MOTION_PLANNERS.get(kind) or INSPECTION_BUDGETS[(kind, prob)]
+            out.append(Case(prob, kind, seed, iters, smooth=method))
+    return out
+
+
+def strip_timing(value: Any) -> Any:
+    """``value`` without the keys of :data:`TIMING_KEYS`, at any depth."""
+    if isinstance(value, dict):
+        return {k: strip_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
+    if isinstance(value, list):
+        return [strip_timing(v) for v in value]
+    return value
+
+
+def run_case(case: Case) -> str:
+    """The canonical text of ``case``'s path file (timing fields dropped)."""
+    from planner.pathio import path_file_data
+    from planner.planners import run_planner
+    from planner.problem import load_problem
+    from planner.smoothing import SmoothMethod, SmoothOptions, smooth
+
+    problem = load_problem(PROBLEMS / f"{case.problem}.json")
+    options = {"max_iterations": case.iterations, "max_time_s": TIME_CAP_S, **EXTRA_OPTIONS.get(case.planner, {})}
+    result = run_planner(problem, case.planner, options, case.seed)
+    data = path_file_data(result, case.seed)
+    if case.smooth is not None:
+        smoothed, report = smooth(problem, result.path, SmoothOptions(method=SmoothMethod(case.smooth),
+                                                                      max_time_s=TIME_CAP_S),
+                                  rng=np.random.default_rng(case.seed))
+        data["smoothed"] = {"configs": smoothed.tolist(), "report": report.to_dict(timings=False)}
+    return to_text(data)
+
+
+def path(case: Case) -> Path:
+    """Where ``case`` is recorded."""
+    return GOLDEN / f"{case.name}.json"
+
+
+def to_text(data: dict[str, Any]) -> str:
+    """Canonical JSON text: sorted keys, full float precision."""
+    return json.dumps(strip_timing(data), indent=1, sort_keys=True, allow_nan=True) + "\n"
