@@ -1,9 +1,10 @@
 """Motion and inspection planning for planar multi-link arms among polygon obstacles."""
 
-from planner.arm import Arm
-from planner.metrics import Metric, distance, path_cost
-from planner.problem import Goal, Inspection, Problem, load_problem
-from planner.world import World
+from planner.core.arm import Arm
+from planner.core.metrics import Metric, distance, path_cost
+from planner.core.problem import Goal, Inspection, Problem
+from planner.core.world import World
+from planner.files.problem_file import load_problem
 
 __all__ = ["Arm", "Goal", "Inspection", "Metric", "Problem", "World", "distance", "load_problem",
            "path_cost"]

@@ -45,9 +45,9 @@ ABLATION: dict[str, dict[str, Any]] = {
 
 
 def _run(job: tuple[str, str, dict[str, Any], int]) -> dict[str, Any]:
-    from planner.pathcheck import check_path
-    from planner.planners import run_planner
-    from planner.problem import load_problem
+    from planner.app.registry import run_planner
+    from planner.core.pathcheck import check_path
+    from planner.files.problem_file import load_problem
 
     problem_path, kind, options, seed = job
     problem = load_problem(problem_path)
@@ -115,7 +115,7 @@ def main() -> None:
     with mp.get_context("spawn").Pool(args.workers) as pool:
         rows = pool.map(_run, jobs, chunksize=1)
     if args.out is not None:
-        from planner.pathio import write_text_atomic
+        from planner.files.atomic import write_text_atomic
 
         write_text_atomic(args.out, "".join(json.dumps(r) + "\n" for r in rows))
     print(f"{'setting':44s} {'success':>7s} {'first s':>8s} {'total s':>8s} {'cost':>8s} {'raw':>8s} {'max 1st':>8s}")

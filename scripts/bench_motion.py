@@ -2,7 +2,7 @@
 
 Settings: the default planner (rrt-connect) and the seed's RRT in three variants (E2 with goal
 bias 0.05 and 0.2, E1 with goal bias 0.05). Each run gets the same wall-clock limit; a run
-counts as a success only when it solved within the limit AND :func:`planner.pathcheck.check_path`
+counts as a success only when it solved within the limit AND :func:`planner.core.pathcheck.check_path`
 finds its path valid and reaching the goal. Times are wall-clock planning times (``time_s``)
 plus the CPU time of the worker, so a loaded machine shows up as wall >> CPU; the load average
 is printed with the table. ``ratio`` is the median time over that of the seed's RRT (E2, goal
@@ -28,9 +28,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from planner.pathcheck import check_path
-from planner.planners import run_planner
-from planner.problem import Problem, load_problem
+from planner.app.registry import run_planner
+from planner.core.pathcheck import check_path
+from planner.core.problem import Problem
+from planner.files.problem_file import load_problem
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_PROBLEMS = (REPO / "problems" / "room_motion.json", REPO.parent / "shared" / "course-maps" / "map_mp.json")

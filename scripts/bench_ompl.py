@@ -9,8 +9,8 @@ For each problem and seed, runs
 * ``rrt-connect`` — our RRT-Connect (the default planner);
 * ``ompl:RRTConnect`` — OMPL's RRT-Connect with its default range.
 
-Every planner uses the problem's validity and certified motion checks (``planner.ompl_backend``
-wraps them for OMPL) and gets the same seed through ``planner.planners.run_planner``. Runs are
+Every planner uses the problem's validity and certified motion checks (``planner.motion.ompl_backend``
+wraps them for OMPL) and gets the same seed through ``planner.app.registry.run_planner``. Runs are
 sequential, so timings are not disturbed by each other. Every path is re-checked with
 ``check_path``; a run counts as a success only if it is solved, valid and reaches the goal
 within the time limit. The table gives the success rate, the median and mean planning time
@@ -31,10 +31,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planner.pathcheck import check_path
-from planner.pathio import write_json_atomic
-from planner.planners import run_planner
-from planner.problem import Problem, load_problem
+from planner.app.registry import run_planner
+from planner.core.pathcheck import check_path
+from planner.core.problem import Problem
+from planner.files.atomic import write_json_atomic
+from planner.files.problem_file import load_problem
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_PROBLEMS = (REPO / "problems" / "room_motion.json",

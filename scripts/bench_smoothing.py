@@ -3,7 +3,7 @@
 Motion part: seed-style RRT paths (E2, goal bias 0.05) on each motion problem; every method
 smooths the same paths in the same run. Inspection part: long full-coverage paths (a random-order
 tour of viewpoints joined by RRT-Connect, or ``rrt-inspect`` paths) smoothed by the coverage-keeping
-methods. Every output is re-checked with :func:`planner.pathcheck.check_path`.
+methods. Every output is re-checked with :func:`planner.core.pathcheck.check_path`.
 
 Run from the repository root::
 
@@ -28,13 +28,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # IPOPT's OpenMP threads only con
 
 import numpy as np
 
-from planner.connect import ConnectOptions, plan_connect
-from planner.pathcheck import check_path
-from planner.planners import run_planner
-from planner.problem import Goal, Problem, load_problem
-from planner.smoothing import SmoothMethod, SmoothOptions, smooth
-from planner.space import GoalMode
-from planner.viewpoint import solve_viewpoint
+from planner.app.registry import run_planner
+from planner.core.pathcheck import check_path
+from planner.core.problem import Goal, Problem
+from planner.files.problem_file import load_problem
+from planner.inspection.viewpoint import solve_viewpoint
+from planner.motion.connect import ConnectOptions, plan_connect
+from planner.motion.goals import GoalMode
+from planner.post.smoothing import SmoothMethod, SmoothOptions, smooth
 
 ROOT = Path(__file__).resolve().parents[1]
 COURSE = ROOT.parent / "shared" / "course-maps"

@@ -5,7 +5,7 @@ For each problem, on uniformly random configurations (radians in [-pi, pi)):
 * batch ``ArmValidity.is_valid`` and ``ArmValidity.check`` (validity + clearance);
 * one at a time: ``is_valid_one`` on plain floats, and ``is_valid`` on batches of one (numpy,
   for contrast);
-* the shapely reference (``planner.reference.is_valid``), the baseline of the speed-ups;
+* the shapely reference (``planner.core.reference.is_valid``), the baseline of the speed-ups;
 * ``MotionChecker.motions_valid`` on random short motions between valid configurations.
 
 Usage: ``python scripts/bench_validity.py [--problem FILE ...] [--repeats 5] [--batch 20000]``
@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 from benchlib import median_time
 
-from planner import reference
-from planner.problem import Problem, load_problem
+from planner.core import reference
+from planner.core.problem import Problem
+from planner.files.problem_file import load_problem
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 DEFAULT_PROBLEMS = (PROBLEMS / "room_motion.json", PROBLEMS / "cluttered_motion.json")

@@ -40,11 +40,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # IPOPT's OpenMP threads only con
 
 import numpy as np
 
-from planner.metrics import Metric, distance
-from planner.pathio import json_ready, write_json_atomic
-from planner.problem import Problem, load_problem
-from planner.viewpoint import Symbolics, ViewpointMode, ViewpointOptions, ViewpointSolver
-from planner.visibility import Visibility
+from planner.core.metrics import Metric, distance
+from planner.core.problem import Problem
+from planner.core.visibility import Visibility
+from planner.files.atomic import json_ready, write_json_atomic
+from planner.files.problem_file import load_problem
+from planner.inspection.viewpoint import Symbolics, ViewpointMode, ViewpointOptions, ViewpointSolver
 
 ROOT = Path(__file__).resolve().parents[1]
 COURSE = ROOT.parent / "shared" / "course-maps"

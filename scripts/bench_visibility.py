@@ -1,9 +1,9 @@
 """Throughput of the batch visibility test (medians over repeated runs).
 
 For each problem, on valid uniformly random configurations, times
-:meth:`planner.visibility.Visibility.seen` against a baseline measured in the same run: the
+:meth:`planner.core.visibility.Visibility.seen` against a baseline measured in the same run: the
 plain formulation that tests every candidate sight segment against every obstacle edge with
-:meth:`planner.world.World.segments_blocked` (what ``Visibility`` did before its precomputed
+:meth:`planner.core.world.World.segments_blocked` (what ``Visibility`` did before its precomputed
 edge screen). Both answers are compared element by element; the script fails if they differ.
 Rates are (configurations x points) per second, for several batch sizes (planners call the
 test with a handful of configurations at a time, samplers with thousands).
@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 from benchlib import median_time
 
-from planner.arm import wrap_angle
-from planner.geometry import segments_intersect
-from planner.problem import Problem, load_problem
-from planner.space import JointSpace
-from planner.visibility import Visibility
+from planner.core.arm import wrap_angle
+from planner.core.geometry import segments_intersect
+from planner.core.problem import Problem
+from planner.core.visibility import Visibility
+from planner.files.problem_file import load_problem
+from planner.motion.space import JointSpace
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 DEFAULT_PROBLEMS = (PROBLEMS / "room_inspection.json", PROBLEMS / "iris_like.json")

@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planner import viz
-from planner.problem import Problem, load_problem
-from planner.result import PlanResult, Status
+from planner.app import viz
+from planner.core.problem import Problem
+from planner.core.result import PlanResult, Status
+from planner.files.problem_file import load_problem
 
 REPO = Path(__file__).resolve().parents[1]
 #: Waypoints used when the problem has no goal to plan for (visibility does not need validity).
@@ -33,7 +34,7 @@ SWEEP = np.array([[0.78, -0.78, 0.0, 0.0], [1.2, -0.5, 0.3, 0.2], [1.0, 0.2, 0.6
 def plan(problem: Problem, seed: int) -> PlanResult:
     """A result to draw: a planned path, or the fixed sweep for problems without a goal."""
     if problem.goal is not None:
-        from planner.planners import run_planner
+        from planner.app.registry import run_planner
 
         return run_planner(problem, options={"max_time_s": 30.0}, seed=seed)
     path = SWEEP if problem.arm.n_joints == SWEEP.shape[1] else np.array([problem.start])

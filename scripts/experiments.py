@@ -19,8 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.cli import main as planner_main
-from planner.planners import PlannerKind
+from planner.app.cli import main as planner_main
+from planner.app.registry import PlannerKind
 
 REPO = Path(__file__).resolve().parents[1]
 #: Where the course map files usually live (next to the repository, never inside it).

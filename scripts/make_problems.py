@@ -11,12 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.arm import Arm
-from planner.motion import MotionOptions
-from planner.pathio import write_json_atomic
-from planner.problem import Goal, Inspection, Problem, problem_to_dict
-from planner.validity import ArmValidity
-from planner.world import World
+from planner.core.arm import Arm
+from planner.core.motion_check import MotionOptions
+from planner.core.problem import Goal, Inspection, Problem
+from planner.core.validity import ArmValidity
+from planner.core.world import World
+from planner.files.atomic import write_json_atomic
+from planner.files.problem_file import problem_to_dict
 
 #: The seed's room: a 20-unit-thick U-shaped wall, outer box [80, 220]^2, room [100, 200]^2,
 #: open at the bottom between ``gap[0]`` and ``gap[1]``.

@@ -16,10 +16,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.pathcheck import check_path
-from planner.pathio import path_file_data, write_json_atomic
-from planner.planners import DEFAULT_MOTION_PLANNER, PlannerKind, run_planner
-from planner.problem import load_problem
+from planner.app.registry import DEFAULT_MOTION_PLANNER, PlannerKind, run_planner
+from planner.core.pathcheck import check_path
+from planner.files.atomic import write_json_atomic
+from planner.files.path_file import path_file_data
+from planner.files.problem_file import load_problem
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"checker: {'valid' if report.valid else 'INVALID'}, goal "
               f"{'reached' if report.goal_reached else 'NOT reached'}, cost {report.cost:.1f}")
 
-    from planner import viz
+    from planner.app import viz
 
     png = args.out_dir / f"{stem}.png"
     viz.save_plan_png(problem, result, png)

@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-from planner.problem import Problem, load_problem
+from planner.core.problem import Problem
+from planner.files.problem_file import load_problem
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEMS = REPO / "problems"

@@ -88,10 +88,10 @@ def strip_timing(value: Any) -> Any:
 
 def run_case(case: Case) -> str:
     """The canonical text of ``case``'s path file (timing fields dropped)."""
-    from planner.pathio import path_file_data
-    from planner.planners import run_planner
-    from planner.problem import load_problem
-    from planner.smoothing import SmoothMethod, SmoothOptions, smooth
+    from planner.app.registry import run_planner
+    from planner.files.path_file import path_file_data
+    from planner.files.problem_file import load_problem
+    from planner.post.smoothing import SmoothMethod, SmoothOptions, smooth
 
     problem = load_problem(PROBLEMS / f"{case.problem}.json")
     options = {"max_iterations": case.iterations, "max_time_s": TIME_CAP_S, **EXTRA_OPTIONS.get(case.planner, {})}

@@ -16,8 +16,8 @@ import numpy as np
 from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
-from planner.arm import Arm
-from planner.world import World
+from planner.core.arm import Arm
+from planner.core.world import World
 
 #: Distance (workspace units) below which touching vs. not touching is ambiguous.
 NEAR = 1e-7

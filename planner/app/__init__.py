@@ -1,0 +1,1 @@
+"""The application: planner registry, plan pipeline, experiments, pictures, progress, command line."""

@@ -1,0 +1,92 @@
+"""Planning problems: the model, and reading/writing problem files.
+
+Two formats are read, told apart by their keys (see the README for both):
+
+* the native JSON format (``world``, ``robot``, ``start``, ``goal``, ``inspection``);
+* the course JSON format (``WIDTH``, ``HEIGHT``, ``OBSTACLES``, ``START`` or
+  ``INSPECTOR_START``, ``GOAL``, ``INSPECTION_POINTS``), loaded unchanged with the course arm
+  and bounds ``[0, WIDTH - 1] x [0, HEIGHT - 1]``.
+
+Every problem in a file is checked on load; a bad one raises :class:`InputError` naming the
+file and the field.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from planner.core.arm import Arm
+from planner.core.motion_check import MotionChecker, MotionOptions
+from planner.core.validity import ArmValidity
+from planner.core.visibility import Visibility
+from planner.core.world import World
+
+#: Default goal tolerance (workspace units): the end effector must come this close.
+DEFAULT_GOAL_TOLERANCE = 2.0
+
+
+@dataclass(frozen=True, eq=False)
+class Goal:
+    """A goal: the end effector within ``tolerance`` of ``position``.
+
+    ``config`` is set when the goal was given as a configuration; ``position`` is then its
+    end-effector position.
+    """
+
+    position: np.ndarray
+    tolerance: float = DEFAULT_GOAL_TOLERANCE
+    config: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Inspection:
+    """Inspection points ``(P, 2)`` and the target coverage fraction in ``(0, 1]``."""
+
+    points: np.ndarray
+    coverage: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A planning problem: robot, world, start and a goal and/or inspection points."""
+
+    name: str
+    arm: Arm
+    world: World
+    start: np.ndarray
+    goal: Goal | None = None
+    inspection: Inspection | None = None
+    source: str | None = None
+    format: str = "native"
+    motion_options: MotionOptions = field(default_factory=MotionOptions)
+
+    @cached_property
+    def validity(self) -> ArmValidity:
+        """State validity checker of this problem."""
+        return ArmValidity(self.arm, self.world)
+
+    @cached_property
+    def motion(self) -> MotionChecker:
+        """Certified motion checker of this problem."""
+        return MotionChecker(self.validity, self.motion_options)
+
+    @cached_property
+    def visibility(self) -> Visibility:
+        """Visibility of this problem's inspection points (none when it has no points)."""
+        pts = self.inspection.points if self.inspection is not None else np.zeros((0, 2))
+        return Visibility(self.arm, self.world, pts)
+
+    @property
+    def n_points(self) -> int:
+        """Number of inspection points."""
+        return 0 if self.inspection is None else len(self.inspection.points)
+
+    def goal_reached(self, q: np.ndarray) -> np.ndarray:
+        """Whether configurations put the end effector within the goal tolerance."""
+        if self.goal is None:
+            raise ValueError("this problem has no goal")
+        ee = self.arm.end_effector(q)
+        return np.linalg.norm(ee - self.goal.position, axis=-1) <= self.goal.tolerance

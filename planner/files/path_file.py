@@ -1,0 +1,135 @@
+"""Path files: reading the formats users have, writing ours atomically.
+
+Readers accept
+
+* our JSON path file: an object with ``configs`` (list of configurations) and any other fields;
+* a bare JSON list of configurations;
+* a ``.npy`` array of shape ``(N, n)``;
+* course text: one configuration per line, comma- or space-separated (blank lines and lines
+  starting with ``#`` are skipped).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from planner.files.atomic import json_ready
+from planner.files.errors import InputError
+
+if TYPE_CHECKING:
+    from planner.core.result import PlanResult
+
+
+#: Path-file fields holding wall-clock measurements: the only ones that differ between two
+#: runs with the same seed.
+TIMING_FIELDS = ("time_s", "smooth_time_s")
+
+
+def read_path(path: str | Path, n_joints: int) -> np.ndarray:
+    """Read a path file as an ``(N, n_joints)`` float array (radians).
+
+    Raises
+    ------
+    InputError
+        Unreadable file, unknown content, non-finite values, wrong arity or an empty path.
+    """
+    path = Path(path)
+    src = str(path)
+    if path.suffix.lower() == ".npy":
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise InputError(src, "", f"cannot read .npy array ({exc})") from None
+        return _check(src, "", np.asarray(arr, dtype=float) if arr.dtype.kind in "fiu" else arr, n_joints)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(src, "", f"cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
+    stripped = text.lstrip()
+    if stripped.startswith(("{", "[")):
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(src, "", f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        field = ""
+        if isinstance(data, dict):
+            if "configs" not in data:
+                raise InputError(src, "configs", "missing")
+            data, field = data["configs"], "configs"
+        return _from_json(src, field, data, n_joints)
+    rows = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            raise InputError(src, f"line {lineno}", f"not a list of numbers: {line[:40]!r}") from None
+        if len(rows[-1]) != n_joints:
+            raise InputError(src, f"line {lineno}", f"expected {n_joints} joint angles, got {len(rows[-1])}")
+    return _check(src, "", np.array(rows, dtype=float).reshape(-1, n_joints), n_joints)
+
+
+def _from_json(src: str, field: str, data: Any, n_joints: int) -> np.ndarray:
+    if not isinstance(data, list):
+        raise InputError(src, field, "expected a list of configurations")
+    for i, row in enumerate(data):
+        name = f"{field}[{i}]" if field else f"[{i}]"
+        if not isinstance(row, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in row
+        ):
+            raise InputError(src, name, "expected a list of numbers")
+        if len(row) != n_joints:
+            raise InputError(src, name, f"expected {n_joints} joint angles, got {len(row)}")
+        if not all(math.isfinite(v) for v in row):
+            raise InputError(src, name, "values must be finite")
+    return _check(src, field, np.array(data, dtype=float).reshape(-1, n_joints), n_joints)
+
+
+def _check(src: str, field: str, arr: np.ndarray, n_joints: int) -> np.ndarray:
+    if arr.dtype.kind not in "f":
+        raise InputError(src, field, f"expected numbers, got array of {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != n_joints:
+        raise InputError(src, field, f"expected shape (N, {n_joints}), got {arr.shape}")
+    if len(arr) == 0:
+        raise InputError(src, field, "the path is empty")
+    if not np.isfinite(arr).all():
+        raise InputError(src, field, "values must be finite")
+    return arr
+
+
+def path_file_data(result: PlanResult, seed: int | None = None) -> dict[str, Any]:
+    """The path-file JSON object of a planning result.
+
+    Fields: ``configs``, ``cost`` (joints metric; ``null`` without a path), ``coverage``,
+    ``seen``, ``status``, ``time_s``, ``seed``, ``planner`` (``name`` plus every option),
+    ``iterations``, ``tree_size``, ``reason``, for inspection planners ``new_seen`` (per waypoint,
+    the indices of the points first seen there) and, when the planner reports any, ``extra``.
+    Two runs with the same seed give the same object except :data:`TIMING_FIELDS`.
+    """
+    data: dict[str, Any] = {
+        "configs": np.asarray(result.path, dtype=float).tolist(),
+        "cost": result.cost,
+        "coverage": result.coverage,
+        "seen": [int(i) for i in result.seen],
+        "status": result.status.value,
+        "time_s": result.time_s,
+        "seed": seed,
+        "planner": {"name": result.planner, **result.options},
+        "iterations": result.iterations,
+        "tree_size": result.tree_size,
+        "reason": result.reason,
+    }
+    extra = dict(result.extra)
+    if "new_seen" in extra:  # per-waypoint indices of the points first seen there
+        data["new_seen"] = extra.pop("new_seen")
+    if extra:
+        data["extra"] = extra
+    return json_ready(data)

@@ -1,0 +1,1 @@
+"""Inspection planning: viewpoint IK, viewable-point estimates, the inspection RRT, the viewpoint tour."""

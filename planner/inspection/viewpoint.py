@@ -1,0 +1,677 @@
+"""Viewpoint IK: a valid configuration whose camera sees a given point.
+
+The problem is a nonlinear program solved by IPOPT through CasADi, built once per (arm, world)
+and re-solved with parameters (target point, reference configuration, margin):
+
+* decision variables: the joint angles (limited joints bounded), plus an angle and an offset
+  per separating line;
+* objective (default, :attr:`ViewpointMode.CONSTRAINT`): stay close to the reference
+  configuration ``q_ref`` (:func:`planner.core.symbolic.joint_closeness`) subject to the viewing cost
+  ``J = (d / range)^2 + (2 * offset / fov)^2 <= 1 - margin``; or
+  (:attr:`ViewpointMode.OBJECTIVE`) minimise ``J`` plus a small pull toward ``q_ref``;
+* constraints: a standoff ``|ee - target| >= standoff`` (the bearing is undefined at the
+  target); every joint inside the bounds; each link clear of each convex obstacle piece; the
+  sight segment end effector -> target clear of each piece (no occlusion); non-adjacent links
+  clear of each other; with self-occlusion, the sight segment clear of the other links. All
+  clearances are separating lines (see :mod:`planner.core.symbolic`), non-convex obstacles are split
+  into convex pieces, and the NLP is posed in units of the arm's reach.
+
+Every answer is verified with the exact core predicates (:meth:`ArmValidity.is_valid` and
+:meth:`Visibility.seen`); IPOPT's status is reported but never trusted. Starts, in order:
+constructive ones — the reference, the arm stretched toward the target and the best
+configurations of a pool of valid configurations sampled once per solver, ranked by how well
+they already see the target (:meth:`ViewpointSolver.ranked_starts`) — then random valid
+configurations, up to ``max_starts``. A target inside an obstacle or beyond reach + range fails
+at once, without a solve.
+
+The seed's naive gradient descent on ``J`` is kept as :attr:`ViewpointMode.GRADIENT`, the
+baseline of ``scripts/bench_viewpoint.py``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import tempfile
+import time
+import weakref
+from collections.abc import Iterator
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from planner.core.arm import Arm, wrap_angle
+from planner.core.metrics import joint_delta, normalise
+from planner.core.problem import Problem
+from planner.core.symbolic import (
+    NLPBuilder,
+    bounds_constraints,
+    clear_of_each_other,
+    clear_of_pieces,
+    convex_pieces,
+    forward_kinematics,
+    joint_closeness,
+    link_pairs,
+    scaled_geometry,
+    standoff,
+    visibility_cost,
+)
+from planner.core.validity import ArmValidity
+from planner.core.visibility import Visibility
+from planner.core.world import World
+
+log = logging.getLogger(__name__)
+
+#: Default clearance kept by the NLP, as a fraction of the arm's reach.
+CLEARANCE_FRACTION = 0.005
+#: Default standoff, as a fraction of the camera range (of the reach when the range is unlimited).
+STANDOFF_FRACTION = 0.15
+#: Default number of valid configurations sampled once per solver to rank starts from.
+DEFAULT_POOL_SIZE = 4096
+#: The pool sampler draws at most this many configurations per pool entry before giving up.
+POOL_SAMPLES_PER_ENTRY = 64
+#: Pool configurations of lowest ``J`` whose sight segment is tested for occlusion per solve.
+POOL_SHORTLIST = 32
+#: Score added to a start candidate whose sight segment to the target is blocked.
+OCCLUSION_PENALTY = 10.0
+#: The target-side margin of the sight segment is at most this fraction of the target's
+#: distance to each piece, so points close to a wall stay feasible.
+TARGET_MARGIN_FRACTION = 0.5
+#: IPOPT may stop at an iterate whose constraints are violated by this fraction of the clearance.
+ACCEPTABLE_VIOLATION_FRACTION = 0.2
+#: Floor of that tolerance (units of the reach), for a zero clearance.
+MIN_VIOLATION_TOL = 1e-8
+#: Random configurations drawn per batch when sampling valid ones.
+SAMPLE_BATCH = 256
+#: Samples drawn when looking for one random valid start before giving up.
+RANDOM_START_SAMPLES = 20 * SAMPLE_BATCH
+
+
+class ViewpointMode(str, Enum):
+    """How the viewpoint problem is posed."""
+
+    #: minimise the distance to ``q_ref`` subject to ``J <= 1 - margin`` (default).
+    CONSTRAINT = "constraint"
+    #: minimise ``J`` plus ``reference_weight`` times the distance to ``q_ref``.
+    OBJECTIVE = "objective"
+    #: the seed's baseline: fixed-step gradient descent on ``J`` from the reference, without
+    #: constraints, stopped at ``J < 1``.
+    GRADIENT = "gradient"
+
+
+class Symbolics(str, Enum):
+    """CasADi expression type the NLP is built with."""
+
+    #: scalar expression graphs.
+    SX = "sx"
+    #: matrix expression graphs, expanded to SX by the solver (``expand=True``).
+    MX_EXPAND = "mx-expand"
+    #: matrix expression graphs, not expanded.
+    MX = "mx"
+
+
+@dataclass(frozen=True)
+class ViewpointOptions:
+    """Options of :class:`ViewpointSolver`.
+
+    Attributes
+    ----------
+    mode
+        Formulation, or the gradient-descent baseline.
+    margin
+        Viewing margin: answers satisfy ``J <= 1 - margin`` in the NLP (dimensionless,
+        ``[0, 1)``); success itself is decided by the exact visibility check.
+    clearance
+        Distance the NLP keeps between links, sight segment and obstacle pieces, between
+        non-adjacent links, and from the bounds (workspace units); ``None``:
+        :data:`CLEARANCE_FRACTION` of the reach.
+    standoff
+        Smallest camera-to-target distance (workspace units); ``None``:
+        :data:`STANDOFF_FRACTION` of the range (of the reach when the range is unlimited).
+    max_starts
+        Starts tried per solve before giving up.
+    max_time_s
+        Wall-clock budget of one solve (seconds): no start begins after it, and IPOPT's own
+        wall-time limit per start is set to it.
+    max_iter
+        IPOPT iterations per start.
+    tol, acceptable_tol, acceptable_iter
+        IPOPT convergence tolerances (of the NLP in units of the reach): IPOPT stops at
+        ``tol``, or after ``acceptable_iter`` consecutive iterates within ``acceptable_tol``
+        whose constraints are violated by at most :data:`ACCEPTABLE_VIOLATION_FRACTION` of the
+        clearance (which absorbs it; the exact check has the last word anyway).
+    mu_strategy
+        IPOPT barrier update, ``"adaptive"`` (measured fastest here) or ``"monotone"``.
+    reference_weight
+        Weight of the distance to ``q_ref`` (radians squared) in objective mode.
+    symbolics
+        Expression type of the NLP.
+    jit
+        Compile the NLP's functions with CasADi's JIT (needs a C compiler; see the benchmark).
+    pool_size
+        Valid configurations sampled once per solver to rank constructive starts from.
+    pool_seed
+        Seed of the pool sampler (the pool is part of the built solver, like the NLP).
+    gd_step
+        Gradient-descent baseline: step per unit gradient (radians).
+    gd_iterations
+        Gradient-descent baseline: iterations per start.
+    ipopt_options
+        Extra IPOPT options as ``(name, value)`` pairs, e.g. ``(("mu_oracle", "loqo"),)``.
+    """
+
+    mode: ViewpointMode = ViewpointMode.CONSTRAINT
+    margin: float = 0.1
+    clearance: float | None = None
+    standoff: float | None = None
+    max_starts: int = 10
+    max_time_s: float = 2.0
+    max_iter: int = 100
+    tol: float = 1e-3
+    acceptable_tol: float = 1e-2
+    acceptable_iter: int = 3
+    mu_strategy: str = "adaptive"
+    reference_weight: float = 1e-3
+    symbolics: Symbolics = Symbolics.SX
+    jit: bool = False
+    pool_size: int = DEFAULT_POOL_SIZE
+    pool_seed: int = 0
+    gd_step: float = 0.01
+    gd_iterations: int = 200
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", ViewpointMode(self.mode))
+        object.__setattr__(self, "symbolics", Symbolics(self.symbolics))
+        if not 0.0 <= self.margin < 1.0:
+            raise ValueError(f"margin must be in [0, 1), got {self.margin}")
+        for name in ("clearance", "standoff"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be a non-negative number of workspace units or None, got {v}")
+        for name in ("max_starts", "max_iter", "acceptable_iter", "pool_size", "gd_iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("max_time_s", "tol", "acceptable_tol", "gd_step"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.mu_strategy not in ("adaptive", "monotone"):
+            raise ValueError(f"mu_strategy must be 'adaptive' or 'monotone', got {self.mu_strategy!r}")
+        if not self.reference_weight >= 0.0:
+            raise ValueError(f"reference_weight must be >= 0, got {self.reference_weight}")
+        object.__setattr__(self, "ipopt_options", tuple((str(k), v) for k, v in self.ipopt_options))
+
+
+@dataclass(frozen=True, eq=False)
+class ViewpointResult:
+    """Outcome of one viewpoint solve.
+
+    Attributes
+    ----------
+    config
+        The configuration found (radians; free joints wrapped to ``[-pi, pi)``), or ``None``.
+        When set, the exact checker says it is valid and sees the target.
+    success
+        Whether ``config`` is set.
+    J
+        Viewing cost of ``config`` (dimensionless; ``inf`` without one).
+    solve_time_s
+        Wall-clock time of the whole solve, all starts (seconds).
+    iterations
+        IPOPT (or gradient-descent) iterations over all starts.
+    starts_used
+        Starts tried (0 when the target was rejected without solving).
+    ipopt_status
+        IPOPT's return status of the last start (``""`` when none ran).
+    reason
+        ``"ok"``, or one line on why the solve failed.
+    """
+
+    config: np.ndarray | None
+    success: bool
+    J: float
+    solve_time_s: float
+    iterations: int
+    starts_used: int
+    ipopt_status: str
+    reason: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (``config`` as a list or ``None``, ``J`` ``None`` when infinite)."""
+        return {"config": None if self.config is None else self.config.tolist(),
+                "success": self.success, "J": self.J if math.isfinite(self.J) else None,
+                "solve_time_s": self.solve_time_s, "iterations": self.iterations,
+                "starts_used": self.starts_used, "ipopt_status": self.ipopt_status,
+                "reason": self.reason}
+
+
+def viewing_cost(arm: Arm, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Viewing cost ``J`` of configurations ``(B, n)`` (or one ``(n,)``) for a target ``(2,)``.
+
+    ``J = (d / range)^2 + (2 * offset / fov)^2`` with ``d`` the camera-target distance
+    (workspace units) and ``offset`` the wrapped bearing offset (radians); without a range
+    limit the distance term is dropped. ``J <= 1`` means in range and inside the field of view.
+    """
+    q = np.asarray(q, dtype=float)
+    return _cost_from(arm, arm.end_effector(q), arm.heading(q), np.asarray(target, dtype=float))
+
+
+def _cost_from(arm: Arm, ee: np.ndarray, heading: np.ndarray, target: np.ndarray) -> np.ndarray:
+    d = target - ee
+    off = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - heading)
+    J = (2.0 * off / arm.fov) ** 2
+    if arm.range is not None:
+        J = J + (d * d).sum(axis=-1) / (arm.range * arm.range)
+    return J
+
+
+@dataclass
+class _Nlp:
+    """A built NLP: solver, initial-guess function and bounds."""
+
+    solver: ca.Function
+    init: ca.Function
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+
+class ViewpointSolver:
+    """Viewpoint IK for one arm in one world; build once, solve many times.
+
+    Building samples the start pool and builds the NLP (a few tenths of a second); a solve
+    costs a few IPOPT iterations. Inputs and outputs are in workspace units and radians.
+
+    Parameters
+    ----------
+    arm, world
+        The robot and the workspace.
+    options
+        Formulation, budgets and solver options.
+    """
+
+    def __init__(self, arm: Arm, world: World, options: ViewpointOptions | None = None) -> None:
+        t0 = time.perf_counter()
+        self.arm = arm
+        self.world = world
+        self.options = o = options if options is not None else ViewpointOptions()
+        self.validity = ArmValidity(arm, world)
+        #: Length unit of the NLP (workspace units): the arm's reach.
+        self.scale = arm.reach
+        self._arm_s, self._world_s = scaled_geometry(arm, world, self.scale)
+        #: Clearance kept by the NLP (workspace units).
+        self.clearance = CLEARANCE_FRACTION * arm.reach if o.clearance is None else o.clearance
+        camera_scale = arm.reach if arm.range is None else arm.range
+        #: Smallest camera-target distance kept by the NLP (workspace units).
+        self.standoff = STANDOFF_FRACTION * camera_scale if o.standoff is None else o.standoff
+        #: Convex obstacle pieces (in units of the reach).
+        self.pieces = convex_pieces(self._world_s)
+        self._piece_edges = _stack_edges(self.pieces)
+        self._cost = self._build_cost()
+        rng = np.random.default_rng(o.pool_seed)
+        self._pool_q = self.random_valid(rng, o.pool_size, POOL_SAMPLES_PER_ENTRY * o.pool_size)
+        self._pool_ee = arm.end_effector(self._pool_q)
+        self._pool_heading = arm.heading(self._pool_q)
+        self._nlp = None if o.mode is ViewpointMode.GRADIENT else self._build_nlp()
+        #: Time spent building the solver (seconds).
+        self.build_time_s = time.perf_counter() - t0
+        log.debug("viewpoint solver built in %.3f s: %d pieces, pool %d", self.build_time_s,
+                  len(self.pieces), len(self._pool_q))
+
+    @property
+    def n_variables(self) -> int:
+        """Decision variables of the NLP (0 for the baseline)."""
+        return 0 if self._nlp is None else len(self._nlp.lbx)
+
+    @property
+    def n_constraints(self) -> int:
+        """Constraint rows of the NLP (0 for the baseline)."""
+        return 0 if self._nlp is None else len(self._nlp.lbg)
+
+    # ------------------------------------------------------------------ building
+    def _build_cost(self) -> ca.Function:
+        """``(q, target) -> (J, dJ/dq)`` in workspace units (the baseline's gradient)."""
+        q = ca.SX.sym("q", self.arm.n_joints)
+        target = ca.SX.sym("target", 2)
+        pts, heading = forward_kinematics(self.arm, q)
+        J = visibility_cost(self.arm, pts, heading, (target[0], target[1]))
+        return ca.Function("viewing_cost", [q, target], [J, ca.gradient(J, q)])
+
+    def _build_nlp(self) -> _Nlp:
+        arm, o = self._arm_s, self.options
+        b = NLPBuilder(ca.SX if o.symbolics is Symbolics.SX else ca.MX)
+        n = arm.n_joints
+        q = b.primary("q", n, arm.lower, arm.upper)
+        target_p = b.parameter("target", 2)
+        q_ref = b.parameter("q_ref", n)
+        margin = b.parameter("margin", 1)
+        target_margin = b.parameter("target_margin", len(self.pieces))
+        target = (target_p[0], target_p[1])
+        pts, heading = forward_kinematics(arm, q)
+        J = visibility_cost(arm, pts, heading, target)
+        closeness = joint_closeness(arm, q, q_ref)
+        if o.mode is ViewpointMode.CONSTRAINT:
+            objective = closeness
+            b.constrain([1.0 - margin[0] - J], label="viewing cost")
+        else:
+            objective = J + o.reference_weight * closeness
+        stand = self.standoff / self.scale
+        if stand > 0.0:
+            b.constrain([standoff(pts, target, stand) / (stand * stand)], label="standoff")
+
+        c = self.clearance / self.scale
+        radii = np.concatenate(([0.0], np.cumsum(arm.links)))
+        bounds_constraints(b, self._world_s, pts, c, arm.base, radii)
+        base = np.asarray(arm.base)
+        for j in range(n):
+            near = [p for p in self.pieces if float(p.distance(base)) <= radii[j + 1] + c]
+            clear_of_pieces(b, f"link{j}", [pts[j], pts[j + 1]], near, c)
+        for k, piece in enumerate(self.pieces):
+            clear_of_pieces(b, f"sight{k}", [pts[-1], target], [piece], [c, target_margin[k]])
+        for i, j in link_pairs(n):
+            clear_of_each_other(b, f"links{i}_{j}", [pts[i], pts[i + 1]], [pts[j], pts[j + 1]], c)
+        if arm.self_occlusion:
+            for j in range(n - 1):
+                clear_of_each_other(b, f"sight_link{j}", [pts[-1], target], [pts[j], pts[j + 1]], c)
+
+        opts: dict[str, Any] = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": o.max_iter,
+            "ipopt.max_wall_time": o.max_time_s,
+            "ipopt.tol": o.tol,
+            "ipopt.acceptable_tol": o.acceptable_tol,
+            "ipopt.acceptable_iter": o.acceptable_iter,
+            "ipopt.acceptable_constr_viol_tol": max(ACCEPTABLE_VIOLATION_FRACTION * c, MIN_VIOLATION_TOL),
+            "ipopt.mu_strategy": o.mu_strategy,
+        }
+        if o.symbolics is Symbolics.MX_EXPAND:
+            opts["expand"] = True
+        jit_name = f"viewpoint_jit_{os.getpid()}_{id(self)}"
+        jit_dir = os.path.join(tempfile.gettempdir(), "")
+        if o.jit:
+            opts.update({"jit": True, "compiler": "shell", "jit_name": jit_name, "jit_temp_suffix": False,
+                         "jit_options": {"flags": ["-O2"], "directory": jit_dir}})
+        for key, value in o.ipopt_options:
+            opts[f"ipopt.{key}"] = value
+        solver = ca.nlpsol("viewpoint", "ipopt", b.nlp(objective), opts)
+        if o.jit:
+            # CasADi 3.8 writes the generated source to the working directory but cleans it up
+            # (at exit) in the compiler's directory: move it there
+            with contextlib.suppress(OSError):
+                os.replace(f"{jit_name}.c", f"{jit_dir}{jit_name}.c")
+        init = b.init_function()
+        if o.symbolics is not Symbolics.SX:
+            init = init.expand()
+        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
+
+    # ------------------------------------------------------------------ solving
+    def unreachable_reason(self, target: np.ndarray) -> str | None:
+        """Why no configuration can see ``target`` for sure, or ``None`` (cheap tests only)."""
+        if self.validity.base_blocked:
+            return "the arm's base lies in an obstacle"
+        if bool(self.world.in_obstacle(target)):
+            return f"target ({target[0]:g}, {target[1]:g}) lies inside an obstacle"
+        dist = math.hypot(target[0] - self.arm.base[0], target[1] - self.arm.base[1])
+        if dist > self.arm.reach + self.arm.sensor_range:
+            return (f"target ({target[0]:g}, {target[1]:g}) is {dist:.1f} from the base, beyond "
+                    f"reach + range = {self.arm.reach + self.arm.sensor_range:g}")
+        if len(self._pool_q) == 0:
+            return "sampling found no valid configuration of the arm"
+        return None
+
+    def solve(self, target: np.ndarray, q_ref: np.ndarray | None = None,
+              rng: np.random.Generator | None = None, margin: float | None = None) -> ViewpointResult:
+        """Find a valid configuration that sees ``target``.
+
+        Parameters
+        ----------
+        target
+            The point to see ``(2,)`` (workspace units).
+        q_ref
+            Reference configuration ``(n,)`` (radians): the answer stays close to it
+            (constraint mode), and it is a start candidate. ``None``: each start is its own
+            reference.
+        rng
+            Source of the random starts (used only once the constructive ones failed);
+            ``None``: ``numpy.random.default_rng(0)``.
+        margin
+            Viewing margin of this solve (``J <= 1 - margin``); ``None``: the options' margin.
+
+        Returns
+        -------
+        ViewpointResult
+            Never raises for a target that cannot be seen: ``success`` is ``False`` and
+            ``reason`` says why.
+        """
+        t0 = time.perf_counter()
+        o = self.options
+        target = np.asarray(target, dtype=float).reshape(2)
+        if not np.isfinite(target).all():
+            raise ValueError(f"target must be finite, got {target}")
+        if q_ref is not None:
+            q_ref = self.arm.check_config_shape(q_ref)[0]
+        margin = o.margin if margin is None else float(margin)
+        if not 0.0 <= margin < 1.0:
+            raise ValueError(f"margin must be in [0, 1), got {margin}")
+        why = self.unreachable_reason(target)
+        if why is not None:
+            return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, 0, 0, "", why)
+        rng = rng if rng is not None else np.random.default_rng(0)
+        check = Visibility(self.arm, self.world, target[None, :])
+        target_s = target / self.scale
+        target_margins = self._target_margins(target_s)
+        deadline = t0 + o.max_time_s
+        iterations, status, used = 0, "", 0
+        reason = f"no verified viewpoint from {o.max_starts} start(s)"
+        for start in self._starts(target, q_ref, rng, check):
+            if time.perf_counter() >= deadline:
+                reason = f"time budget of {o.max_time_s:g} s used up after {used} start(s)"
+                break
+            used += 1
+            if self._nlp is None:
+                q, its = self._descend(start, target)
+            else:
+                ref = q_ref if q_ref is not None else start
+                q, its, status = self._run_nlp(start, target_s, ref, margin, target_margins)
+            iterations += its
+            q = normalise(self.arm, q)
+            if np.isfinite(q).all() and self.validity.is_valid(q) and check.seen(q)[0]:
+                J = float(viewing_cost(self.arm, q, target))
+                return ViewpointResult(q, True, J, time.perf_counter() - t0, iterations, used, status)
+            if used >= o.max_starts:
+                break
+        else:
+            reason = f"no valid start found after {used} start(s)"
+        log.debug("viewpoint of (%g, %g) failed: %s", target[0], target[1], reason)
+        return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, iterations, used,
+                               status, reason)
+
+    def _run_nlp(self, start: np.ndarray, target_s: np.ndarray, q_ref: np.ndarray, margin: float,
+                 target_margins: np.ndarray) -> tuple[np.ndarray, int, str]:
+        nlp = self._nlp
+        p = np.concatenate((target_s, q_ref, [margin], target_margins))
+        args: dict[str, Any] = {"x0": nlp.init(start, p), "p": p, "lbx": nlp.lbx, "ubx": nlp.ubx,
+                                "lbg": nlp.lbg, "ubg": nlp.ubg}
+        sol = nlp.solver(**args)
+        stats = nlp.solver.stats()
+        q = np.asarray(sol["x"]).ravel()[: self.arm.n_joints]
+        return q, int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
+
+    def _target_margins(self, target_s: np.ndarray) -> np.ndarray:
+        """Target-side margin of the sight segment per piece (units of the reach)."""
+        a, d, normals, starts = self._piece_edges
+        if len(starts) == 0:
+            return np.zeros(0)
+        w = target_s - a
+        t = np.clip((w * d).sum(axis=1) / (d * d).sum(axis=1), 0.0, 1.0)
+        e = w - t[:, None] * d
+        dist = np.sqrt(np.minimum.reduceat((e * e).sum(axis=1), starts))
+        inside = np.maximum.reduceat((w * normals).sum(axis=1), starts) <= 0.0
+        dist = np.where(inside, 0.0, dist)
+        return np.minimum(self.clearance / self.scale, TARGET_MARGIN_FRACTION * dist)
+
+    def _descend(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int]:
+        """The seed's baseline: fixed-step gradient descent on ``J`` until ``J < 1``."""
+        q = np.array(start, dtype=float)
+        lo, hi = self.arm.lower, self.arm.upper
+        for it in range(self.options.gd_iterations):
+            J, grad = self._cost(q, target)
+            if float(J) < 1.0:
+                return q, it
+            q = np.clip(q - self.options.gd_step * np.asarray(grad).ravel(), lo, hi)
+        return q, self.options.gd_iterations
+
+    # ------------------------------------------------------------------ starts
+    def aim_at(self, target: np.ndarray) -> np.ndarray:
+        """The arm stretched straight toward ``target`` (radians, clipped to the limits).
+
+        Its camera looks at the target from ``|target - base| - reach`` away: in range for any
+        target beyond the reach but within reach + range, if nothing is in the way.
+        """
+        q = np.zeros(self.arm.n_joints)
+        q[0] = math.atan2(target[1] - self.arm.base[1], target[0] - self.arm.base[0]) - self.arm.base_angle
+        return np.clip(normalise(self.arm, q), self.arm.lower, self.arm.upper)
+
+    def ranked_starts(self, target: np.ndarray, count: int = POOL_SHORTLIST,
+                      q_ref: np.ndarray | None = None, check: Visibility | None = None) -> np.ndarray:
+        """The constructive starts for ``target``: up to ``count`` configurations, best first.
+
+        Candidates: the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost ``J``,
+        and :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target
+        (exact check; ``check`` is a :class:`Visibility` of the target, built when ``None``) come
+        first, nearest to ``q_ref`` first; the rest follow by ``J``, plus
+        :data:`OCCLUSION_PENALTY` when the sight segment is blocked by an obstacle.
+        """
+        J = self._pool_cost(target)
+        short = min(POOL_SHORTLIST, len(J))
+        idx = np.argpartition(J, short - 1)[:short] if short < len(J) else np.arange(len(J))
+        extra = np.array([self.aim_at(target)] + ([q_ref] if q_ref is not None else []))
+        extra = extra[self.validity.is_valid(extra)]  # pool configurations are valid already
+        cand = np.vstack((extra, self._pool_q[idx]))
+        ee = np.vstack((self.arm.end_effector(extra).reshape(-1, 2), self._pool_ee[idx]))
+        J = np.concatenate((viewing_cost(self.arm, extra, target).reshape(-1), J[idx]))
+        blocked = self.world.segments_blocked(ee, np.broadcast_to(target, ee.shape))
+        check = check if check is not None else Visibility(self.arm, self.world, target[None, :])
+        good = check.seen(cand)[:, 0]
+        score = J + OCCLUSION_PENALTY * blocked
+        if q_ref is not None and good.any():
+            d = joint_delta(self.arm, cand, q_ref)
+            # negative scores put the candidates that see the target first, the nearest first
+            score = np.where(good, -1.0 / (1.0 + (d * d).sum(axis=1)), score)
+        return cand[np.argsort(score, kind="stable")[:count]]
+
+    def _pool_cost(self, target: np.ndarray) -> np.ndarray:
+        """Viewing cost of every pool configuration; ``inf`` beyond the range when enough are
+        within it (the bearing is only computed for those)."""
+        d = target - self._pool_ee
+        dist2 = (d * d).sum(axis=1)
+        if self.arm.range is not None:
+            near = np.nonzero(dist2 <= self.arm.range ** 2)[0]
+            if len(near) >= POOL_SHORTLIST:
+                J = np.full(len(d), math.inf)
+                J[near] = _cost_from(self.arm, self._pool_ee[near], self._pool_heading[near], target)
+                return J
+        return _cost_from(self.arm, self._pool_ee, self._pool_heading, target)
+
+    def random_valid(self, rng: np.random.Generator, count: int = 1,
+                     max_samples: int = RANDOM_START_SAMPLES) -> np.ndarray:
+        """Up to ``count`` uniformly random valid configurations ``(k, n)``; ``k < count`` only
+        when ``max_samples`` samples held too few."""
+        arm = self.arm
+        lo = np.where(arm.limited, arm.lower, -math.pi)
+        hi = np.where(arm.limited, arm.upper, math.pi)
+        found: list[np.ndarray] = [np.zeros((0, arm.n_joints))]
+        have = drawn = 0
+        batch = max(SAMPLE_BATCH, min(count, 16 * SAMPLE_BATCH))
+        while have < count and drawn < max_samples:
+            cand = rng.uniform(lo, hi, size=(batch, arm.n_joints))
+            drawn += batch
+            ok = cand[self.validity.is_valid(cand)]
+            found.append(ok)
+            have += len(ok)
+        return np.concatenate(found)[:count]
+
+    def _starts(self, target: np.ndarray, q_ref: np.ndarray | None, rng: np.random.Generator,
+                check: Visibility) -> Iterator[np.ndarray]:
+        """Starts in order: the constructive ones (:meth:`ranked_starts`), then random valid ones.
+
+        The gradient-descent baseline starts, as the seed did, from the reference itself.
+        """
+        if self._nlp is None:
+            if q_ref is not None:
+                yield q_ref
+        else:
+            yield from self.ranked_starts(target, self.options.max_starts, q_ref, check)
+        while True:
+            q = self.random_valid(rng, 1)
+            if len(q) == 0:
+                return
+            yield q[0]
+
+
+def _stack_edges(pieces: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Edges of all pieces stacked: starts ``a``, vectors ``d``, outward normals, and the index
+    of each piece's first edge (for ``reduceat``)."""
+    if not pieces:
+        z = np.zeros((0, 2))
+        return z, z, z, np.zeros(0, dtype=int)
+    a = np.concatenate([p.vertices for p in pieces])
+    d = np.concatenate([np.roll(p.vertices, -1, axis=0) - p.vertices for p in pieces])
+    normals = np.concatenate([p.outward_normals for p in pieces])
+    starts = np.cumsum([0] + [len(p.vertices) for p in pieces[:-1]])
+    return a, d, normals, starts
+
+
+# ---------------------------------------------------------------------- cache and convenience
+_CACHE: weakref.WeakKeyDictionary[World, dict[tuple[Arm, ViewpointOptions], ViewpointSolver]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def get_solver(arm: Arm, world: World, options: ViewpointOptions | None = None) -> ViewpointSolver:
+    """The cached :class:`ViewpointSolver` of ``(arm, world, options)``; built on first use.
+
+    Worlds are compared by identity (the cache holds them weakly), arms and options by value.
+    """
+    options = options if options is not None else ViewpointOptions()
+    per_world = _CACHE.setdefault(world, {})
+    key = (arm, options)
+    solver = per_world.get(key)
+    if solver is None:
+        solver = ViewpointSolver(arm, world, options)
+        per_world[key] = solver
+    return solver
+
+
+def solve_viewpoint(problem_or_world: Problem | World, target: np.ndarray,
+                    q_ref: np.ndarray | None = None, options: ViewpointOptions | None = None,
+                    rng: np.random.Generator | None = None, arm: Arm | None = None) -> ViewpointResult:
+    """Solve one viewpoint with the cached solver of a problem (or of a world and an arm).
+
+    Parameters
+    ----------
+    problem_or_world
+        A :class:`Problem`, or a :class:`World` (then ``arm``, default the course arm, is used).
+    target, q_ref, rng
+        See :meth:`ViewpointSolver.solve`.
+    options
+        Solver options (``None``: defaults).
+    arm
+        The robot when a world is given; must be ``None`` with a problem.
+    """
+    if isinstance(problem_or_world, Problem):
+        if arm is not None:
+            raise ValueError("give arm only with a World; a Problem has its own")
+        arm, world = problem_or_world.arm, problem_or_world.world
+    else:
+        world = problem_or_world
+        arm = arm if arm is not None else Arm()
+    return get_solver(arm, world, options).solve(target, q_ref=q_ref, rng=rng)

@@ -1,0 +1,139 @@
+"""Inverse kinematics of an end-effector position, batched over many random starts.
+
+Damped least squares (Levenberg–Marquardt steps) runs on a whole batch of random starts at
+once; converged starts that are valid configurations are the solutions. The Jacobian of a
+planar arm's end effector is analytic: turning joint ``i`` moves the end effector along the
+perpendicular of ``ee - P_i``. Used for the goal states of position-only goals (goal bias of
+:mod:`planner.motion.rrt`, goal-tree roots of :mod:`planner.motion.connect`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.metrics import joint_delta
+from planner.core.problem import Problem
+from planner.motion.space import JointSpace
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class IkOptions:
+    """Options of :func:`solve_position`.
+
+    Attributes
+    ----------
+    max_solutions
+        Stop once this many distinct valid solutions are found.
+    tolerance
+        A solution's end effector is at most this far from the target (workspace units).
+    starts
+        Random starts per round (one batch).
+    rounds
+        Rounds of random starts before giving up.
+    iterations
+        Damped-least-squares iterations per round.
+    damping
+        Damping ``lambda`` of the steps (workspace units); larger is slower but steadier.
+    max_step
+        Largest joint change per iteration (radians, cspace norm).
+    min_separation
+        Solutions closer than this (radians, cspace norm) to an earlier one are dropped.
+    """
+
+    max_solutions: int = 8
+    tolerance: float = 2.0
+    starts: int = 64
+    rounds: int = 4
+    iterations: int = 40
+    damping: float = 5.0
+    max_step: float = 0.5
+    min_separation: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("max_solutions", "starts", "rounds", "iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("tolerance", "damping", "max_step"):
+            value = getattr(self, name)
+            if not (value > 0.0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be positive and finite, got {value}")
+        if not self.min_separation >= 0.0:
+            raise ValueError(f"min_separation must be >= 0 radians, got {self.min_separation}")
+
+
+def dls_iterate(space: JointSpace, q: np.ndarray, target: np.ndarray, options: IkOptions) -> np.ndarray:
+    """Run ``options.iterations`` damped-least-squares steps on every start ``q`` ``(B, n)``.
+
+    Returns the final configurations ``(B, n)`` (free joints wrapped, limited ones clipped).
+    """
+    arm = space.arm
+    q = np.array(q, dtype=float)
+    lam2 = options.damping**2
+    for _ in range(options.iterations):
+        pts = arm.joint_positions(q)
+        ee = pts[:, -1, :]
+        err = target - ee  # (B, 2)
+        lever = ee[:, None, :] - pts[:, :-1, :]  # (B, n, 2): from joint i to the end effector
+        jx, jy = -lever[..., 1], lever[..., 0]  # d ee / d q_i = perp(lever_i)
+        # (J J^T + lambda^2 I) is 2 x 2 per start: solve it in closed form
+        a = (jx * jx).sum(axis=1) + lam2
+        b = (jx * jy).sum(axis=1)
+        c = (jy * jy).sum(axis=1) + lam2
+        det = a * c - b * b
+        ux = (c * err[:, 0] - b * err[:, 1]) / det
+        uy = (a * err[:, 1] - b * err[:, 0]) / det
+        dq = jx * ux[:, None] + jy * uy[:, None]
+        norm = np.sqrt((dq * dq).sum(axis=1))
+        dq *= np.minimum(1.0, options.max_step / np.maximum(norm, 1e-300))[:, None]
+        q = space.enforce_bounds(q + dq)
+    return q
+
+
+def solve_position(problem: Problem, target: np.ndarray, rng: np.random.Generator,
+                   options: IkOptions | None = None) -> np.ndarray:
+    """Valid configurations whose end effector is within ``options.tolerance`` of ``target``.
+
+    Parameters
+    ----------
+    problem
+        Supplies the arm and the validity checker.
+    target
+        End-effector position ``(2,)`` (workspace units).
+    rng
+        Source of the random starts.
+    options
+        Batch sizes and tolerances.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(G, n)`` distinct solutions in the order found, ``0 <= G <= options.max_solutions``
+        (empty when the target is out of reach or every solution collides).
+    """
+    options = options or IkOptions()
+    space = JointSpace(problem.arm)
+    sampler = space.sampler(rng)
+    target = np.asarray(target, dtype=float)
+    found: list[np.ndarray] = []
+    for _ in range(options.rounds):
+        q = dls_iterate(space, sampler.uniform(options.starts), target, options)
+        err = np.linalg.norm(problem.arm.end_effector(q) - target, axis=1)
+        ok = err <= options.tolerance
+        ok[ok] = problem.validity.is_valid(q[ok])
+        for cand in q[ok]:
+            if found:
+                d = joint_delta(problem.arm, np.asarray(found), cand)
+                if np.sqrt((d * d).sum(axis=1)).min() < options.min_separation:
+                    continue
+            found.append(cand)
+            if len(found) == options.max_solutions:
+                return np.asarray(found)
+    if not found:
+        log.debug("no IK solution for target (%g, %g)", target[0], target[1])
+    return np.asarray(found, dtype=float).reshape(-1, problem.arm.n_joints)

@@ -1,0 +1,1 @@
+"""Post-processing: coverage-keeping shortcuts, NLP smoothing, the smoothing pipeline."""

@@ -1,0 +1,242 @@
+"""Experiments: grids of settings, runs re-checked by the checker, summaries, output files.
+
+A fake planner with known outcomes checks the bookkeeping exactly; the real registry planner
+on a small iteration budget checks the plumbing end to end (workers 1 and 2 agree).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from planner.app import experiments as ex
+from planner.core.pathcheck import check_path
+from planner.core.problem import Problem
+from planner.core.result import PlanResult, Status
+from planner.files.atomic import write_json_atomic
+from planner.files.problem_file import load_problem
+
+#: An empty world in which the straight motion from the start to the goal is free.
+OPEN_MOTION = {"name": "open", "world": {"bounds": [-250, -250, 250, 250], "obstacles": []},
+               "start": [0, 0, 0, 0], "goal": {"config": [1.0, 0.5, 0.3, 0.2]}}
+#: Two points: the start sees the first one, nothing near the start sees the second.
+OPEN_POINTS = {"name": "points", "world": {"bounds": [-250, -250, 250, 250], "obstacles": []},
+               "start": [0, 0, 0, 0], "inspection": {"points": [[240, 0], [-240, 0]]}}
+MID = [0.5, 0.2, 0.1, 0.1]
+
+
+def fake_planner(problem: Problem, kind: str, options: dict[str, Any], seed: int) -> PlanResult:
+    """Known outcomes by ``seed % 4``: 0, 1 solve; 2 times out; 3 claims a path that misses the goal."""
+    start = problem.start
+    end = problem.goal.config if problem.goal is not None else start
+    case = seed % 4
+    if case == 2:
+        path, status = np.zeros((0, 4)), Status.TIMEOUT
+    elif case == 3:
+        path, status = np.array([start, MID]), Status.SOLVED
+    else:
+        path = np.array([start, end]) if case == 0 else np.array([start, MID, end])
+        status = Status.SOLVED
+    scale = 2.0 if options.get("goal_bias") == 0.2 else 1.0
+    return PlanResult(path=path, status=status, cost=-1.0, iterations=seed, time_s=scale * 0.1 * (seed + 1),
+                      tree_size=seed + 1, reason="fake", planner=kind, options=dict(options))
+
+
+@pytest.fixture()
+def open_files(tmp_path: Path) -> tuple[str, str]:
+    motion, points = tmp_path / "open.json", tmp_path / "points.json"
+    write_json_atomic(motion, OPEN_MOTION)
+    write_json_atomic(points, OPEN_POINTS)
+    return str(motion), str(points)
+
+
+# ---------------------------------------------------------------------- grid
+def test_grid_varies_only_the_options_a_planner_accepts() -> None:
+    accepts = {"rrt-connect": {"step"}, "rrt": {"step", "extend", "goal_bias"}}
+    grid = ex.make_grid(["rrt-connect", "rrt"], {"extend": ["e1", "e2"], "goal_bias": [0.05, 0.2]},
+                        accepts.__getitem__)
+    assert [s.label for s in grid] == [
+        "rrt-connect",
+        "rrt,extend=e1,goal_bias=0.05", "rrt,extend=e1,goal_bias=0.2",
+        "rrt,extend=e2,goal_bias=0.05", "rrt,extend=e2,goal_bias=0.2",
+    ]
+    assert ex.Setting("rrt", (("b", 1), ("a", 2))) == ex.Setting("rrt", (("a", 2), ("b", 1)))
+    assert ex.slugify("ompl:RRT,goal_bias=0.05") == "ompl-RRT,goal_bias=0.05"
+    assert grid[1].options_with({"max_iterations": 5, "extend": "e2"}) == {
+        "max_iterations": 5, "extend": "e1", "goal_bias": 0.05}
+
+
+# ---------------------------------------------------------------------- runs and summaries
+def test_records_come_from_the_checker(open_files: tuple[str, str]) -> None:
+    motion_file, _ = open_files
+    specs = ex.make_specs([motion_file], [ex.Setting("fake")], range(8), {"max_iterations": 10})
+    records = ex.run_experiments(specs, workers=1, planner_fn=fake_planner)
+    assert [r["seed"] for r in records] == list(range(8))
+    problem = load_problem(motion_file)
+    for r in records:
+        case = r["seed"] % 4
+        assert r["success"] is (case in (0, 1))
+        assert r["agrees"] is (case != 3)
+        assert r["options"] == {"max_iterations": 10}
+        if case == 2:
+            assert r["cost"] is None and r["valid"] is False and r["check_problem"] == "no path"
+        else:
+            path = fake_planner(problem, "fake", {}, r["seed"]).path
+            assert r["cost"] == pytest.approx(check_path(problem, path).cost)  # not the planner's -1
+            assert r["goal_reached"] is (case != 3)
+    (summary,) = ex.summarise(records)
+    assert (summary.runs, summary.successes, summary.disagreements) == (8, 4, 2)
+    times = [0.1 * (s + 1) for s in range(8)]
+    assert summary.time.mean == pytest.approx(np.mean(times))
+    assert summary.time.sd == pytest.approx(np.std(times, ddof=1))
+    assert summary.time.median == pytest.approx(np.median(times))
+    ok_times = [times[s] for s in (0, 1, 4, 5)]
+    assert summary.time_solved.median == pytest.approx(np.median(ok_times))
+    direct = check_path(problem, np.array([problem.start, problem.goal.config])).cost
+    via_mid = check_path(problem, np.array([problem.start, MID, problem.goal.config])).cost
+    assert summary.cost.mean == pytest.approx((direct + via_mid) / 2)
+    assert summary.cost.median == pytest.approx((direct + via_mid) / 2)
+    text = summary.text()
+    assert "4/8 = 50.0 %" in text and "seeds 0..7" in text and "disagreements  2" in text
+
+
+def test_coverage_target_decides_inspection_success(open_files: tuple[str, str]) -> None:
+    _, points_file = open_files
+    settings = [ex.Setting("fake", (("coverage", 0.5),)), ex.Setting("fake", (("coverage", 1.0),)),
+                ex.Setting("fake")]
+    records = ex.run_experiments(ex.make_specs([points_file], settings, [0]), workers=1,
+                                 planner_fn=fake_planner)
+    assert [r["coverage"] for r in records] == [0.5, 0.5, 0.5]
+    assert [r["target_coverage"] for r in records] == [0.5, 1.0, 1.0]  # the problem's default is 1
+    assert [r["success"] for r in records] == [True, False, False]
+
+
+def test_curves_from_known_records() -> None:
+    runs = [{"time_s": t, "success": ok, "cost": c}
+            for t, ok, c in [(0.1, True, 10.0), (0.2, True, 30.0), (0.4, False, None),
+                             (0.3, True, 20.0)]]
+    times = np.array([0.05, 0.1, 0.25, 1.0])
+    np.testing.assert_allclose(ex.success_curve(runs, times), [0.0, 0.25, 0.5, 0.75])
+    med, lo, hi = ex.cost_curve(runs, times)
+    assert math.isnan(med[0]) and med[1] == 10.0 and med[2] == 20.0 and med[3] == 20.0
+    assert lo[3] == 15.0 and hi[3] == 25.0
+    t, c = ex.scatter(runs)
+    assert t.tolist() == [0.1, 0.2, 0.3] and c.tolist() == [10.0, 30.0, 20.0]
+    grid = ex.time_grid(runs)
+    assert grid[0] < 0.1 and grid[-1] > 0.4 and np.all(np.diff(grid) > 0)
+    stats = ex.Stats.of([])
+    assert stats.n == 0 and math.isnan(stats.median) and stats.text(2) == "-"
+    assert ex.Stats.of([3.0]).sd == 0.0
+
+
+def test_write_outputs(tmp_path: Path, open_files: tuple[str, str]) -> None:
+    motion_file, points_file = open_files
+    settings = [ex.Setting("fake", (("goal_bias", 0.05),)), ex.Setting("fake", (("goal_bias", 0.2),))]
+    records = ex.run_experiments(ex.make_specs([motion_file, points_file], settings, range(4)),
+                                 workers=1, planner_fn=fake_planner)
+    out = tmp_path / "out"
+    written = ex.write_outputs(out, records, plots=False)
+    assert ex.read_records(out / "runs.jsonl") == json.loads(json.dumps(records))
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted([
+        "runs.jsonl", "summary.txt",
+        "open_fake,goal_bias=0.05_summary.txt", "open_fake,goal_bias=0.2_summary.txt",
+        "points_fake,goal_bias=0.05_summary.txt", "points_fake,goal_bias=0.2_summary.txt",
+    ])
+    assert sorted(p.name for p in written) == names
+    table = (out / "summary.txt").read_text().splitlines()
+    assert len(table) == 2 + 4 and "2/4" in table[2]
+    # plots: three per problem, valid PNG files (also when no run of a problem succeeded)
+    plotted = ex.write_outputs(tmp_path / "plots", [r for r in records if r["problem"] == "points"])
+    pngs = sorted(p.name for p in plotted if p.suffix == ".png")
+    assert pngs == ["points_cost_vs_time.png", "points_success_vs_time.png",
+                    "points_time_vs_cost.png"]
+    assert not any(r["success"] for r in records if r["problem"] == "points")
+    for name in pngs:
+        with Image.open(tmp_path / "plots" / name) as im:
+            assert im.format == "PNG"
+
+
+# ---------------------------------------------------------------------- the real planner
+def test_real_planner_same_records_with_one_or_two_workers(room_motion: Problem) -> None:
+    planners = pytest.importorskip("planner.app.registry")
+    assert callable(planners.run_planner)
+    problem_file = str(Path(room_motion.source))
+    settings = [ex.Setting("rrt-connect"), ex.Setting("rrt", (("goal_bias", 0.2),))]
+    specs = ex.make_specs([problem_file], settings, range(3),
+                          {"max_iterations": 300, "max_time_s": 60.0})
+    one = ex.run_experiments(specs, workers=1)
+    two = ex.run_experiments(specs, workers=2)
+    strip = [{k: v for k, v in r.items() if k != "time_s"} for r in one]
+    assert strip == [{k: v for k, v in r.items() if k != "time_s"} for r in two]
+    # RRT-Connect solves the room within 300 iterations for these seeds; every success is checked
+    assert all(r["success"] for r in one if r["planner"] == "rrt-connect")
+    for r in one:
+        assert r["agrees"], r
+        if r["success"]:
+            assert r["valid"] and r["goal_reached"] and r["cost"] > 0
+
+
+# ---------------------------------------------------------------------- the CLI
+def test_cli_bench(tmp_path: Path, capsys: pytest.CaptureFixture[str], room_motion: Problem) -> None:
+    pytest.importorskip("planner.app.registry")
+    from planner.app.cli import main
+
+    out = tmp_path / "bench"
+    code = main(["bench", str(room_motion.source), "--planner", "rrt-connect", "--planner", "rrt",
+                 "--goal-bias", "0.05", "0.2", "--seeds", "2", "--max-iterations", "50",
+                 "--workers", "1", "--no-plots", "--out", str(out)])
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "3 setting(s) x 2 seed(s) = 6 runs" in captured.err
+    assert "room_motion  rrt,goal_bias=0.2" in captured.out
+    records = ex.read_records(out / "runs.jsonl")
+    assert [(r["setting"], r["seed"]) for r in records] == [
+        (s, seed) for s in ("rrt-connect", "rrt,goal_bias=0.05", "rrt,goal_bias=0.2")
+        for seed in (0, 1)]
+    assert all(r["options"]["max_iterations"] == 50 and r["iterations"] <= 50 for r in records)
+    assert (out / "room_motion_rrt,goal_bias=0.2_summary.txt").is_file()
+    assert not list(out.glob("*.png"))
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--option", "goal_bais=0.1"], "goal_bais: no planner among rrt has this option"),
+    (["--option", "nonsense"], "--option: expected NAME=V1"),
+    (["--goal-bias", "1.5"], "goal_bias"),
+    (["--seeds", "0"], "--seeds: must be >= 1"),
+])
+def test_cli_bench_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                             room_motion: Problem, extra: list[str], message: str) -> None:
+    pytest.importorskip("planner.app.registry")
+    from planner.app.cli import main
+
+    code = main(["bench", str(room_motion.source), "--planner", "rrt", "--out", str(tmp_path / "o"),
+                 *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_bench_refuses_two_problems_with_one_name(tmp_path: Path, capsys, room_motion) -> None:
+    from planner.app.cli import main
+
+    copy = tmp_path / "other.json"
+    copy.write_text(Path(room_motion.source).read_text())  # same "name" field inside
+    code = main(["bench", str(room_motion.source), str(copy), "--out", str(tmp_path / "o")])
+    assert code == 2 and "same name 'room_motion'" in capsys.readouterr().err
+
+
+def test_cli_bench_out_must_be_a_folder(tmp_path: Path, capsys, room_motion) -> None:
+    from planner.app.cli import main
+
+    not_a_dir = tmp_path / "file.txt"
+    not_a_dir.write_text("keep me")
+    code = main(["bench", str(room_motion.source), "--out", str(not_a_dir)])
+    assert code == 2 and "is not a folder" in capsys.readouterr().err
+    assert not_a_dir.read_text() == "keep me"
