@@ -88,7 +88,7 @@ def _options_class(kind: PlannerKind) -> type:
         return InspectionOptions
     if kind is PlannerKind.VIEWPOINT_TOUR:
         return TourOptions
-    from planner.motion.ompl_backend import OmplOptions
+    from planner.motion.ompl_options import OmplOptions
 
     return OmplOptions
 
@@ -155,7 +155,7 @@ def make_options(kind: PlannerKind | str, options: Mapping[str, Any] | None = No
         except ValueError as exc:
             raise ValueError(f"option {key!r}: {exc}") from None
     if kind.is_ompl:
-        from planner.motion.ompl_backend import OmplPlanner
+        from planner.motion.ompl_options import OmplPlanner
 
         values["planner"] = OmplPlanner(kind.ompl_name)
     try:

@@ -1,14 +1,6 @@
-"""Planning problems: the model, and reading/writing problem files.
+"""Planning problems: the start, the goal, the inspection points, and their built checkers.
 
-Two formats are read, told apart by their keys (see the README for both):
-
-* the native JSON format (``world``, ``robot``, ``start``, ``goal``, ``inspection``);
-* the course JSON format (``WIDTH``, ``HEIGHT``, ``OBSTACLES``, ``START`` or
-  ``INSPECTOR_START``, ``GOAL``, ``INSPECTION_POINTS``), loaded unchanged with the course arm
-  and bounds ``[0, WIDTH - 1] x [0, HEIGHT - 1]``.
-
-Every problem in a file is checked on load; a bad one raises :class:`InputError` naming the
-file and the field.
+Reading and writing problem files is :mod:`planner.files.problem_file`'s job.
 """
 
 from __future__ import annotations

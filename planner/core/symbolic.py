@@ -53,6 +53,100 @@ AXIS_EPS = 1e-12
 CONVEX_AREA_TOL = 1e-9
 
 
+# ---------------------------------------------------------------------- solver plumbing
+class ParamLayout:
+    """Named parameters of an NLP: declare symbols by name and shape, pack values by name.
+
+    The parameter vector is the column-major concatenation of the declared symbols, in the
+    order they were declared, so the NLP is built once and each solve passes
+    ``layout.pack(name=value, ...)`` instead of positions.
+
+    Parameters
+    ----------
+    sym
+        The CasADi symbol type, ``ca.SX`` or ``ca.MX``.
+    """
+
+    def __init__(self, sym: type = ca.SX) -> None:
+        self._sym = sym
+        self._shapes: dict[str, tuple[int, int]] = {}
+        self._symbols: list[Any] = []
+
+    def add(self, name: str, rows: int = 1, cols: int = 1) -> Any:
+        """Declare parameter ``name`` of shape ``(rows, cols)`` and return its symbol."""
+        if name in self._shapes:
+            raise ValueError(f"parameter {name!r} declared twice")
+        symbol = self._sym.sym(name, rows, cols)
+        self._shapes[name] = (rows, cols)
+        self._symbols.append(symbol)
+        return symbol
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names in vector order."""
+        return tuple(self._shapes)
+
+    @property
+    def size(self) -> int:
+        """Length of the parameter vector."""
+        return sum(r * c for r, c in self._shapes.values())
+
+    def vector(self) -> Any:
+        """The symbolic parameter vector (the NLP's ``p``)."""
+        return ca.vertcat(*(ca.vec(s) for s in self._symbols)) if self._symbols else self._sym(0, 1)
+
+    def pack(self, **values: Any) -> np.ndarray:
+        """The numeric parameter vector; every declared name must be given, with its shape."""
+        missing = [n for n in self._shapes if n not in values]
+        unknown = [n for n in values if n not in self._shapes]
+        if missing or unknown:
+            raise ValueError(f"parameters: missing {missing}, unknown {unknown}")
+        parts = []
+        for name, (rows, cols) in self._shapes.items():
+            value = np.asarray(values[name], dtype=float)
+            if value.size != rows * cols:
+                raise ValueError(f"parameter {name!r}: expected {rows}x{cols} values, got shape {value.shape}")
+            parts.append(value.reshape(rows, cols).ravel(order="F"))
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def unpack(self, p: np.ndarray) -> dict[str, np.ndarray]:
+        """Inverse of :meth:`pack`: name -> array of the declared shape."""
+        p = np.asarray(p, dtype=float).ravel()
+        if p.size != self.size:
+            raise ValueError(f"expected {self.size} parameter values, got {p.size}")
+        out, at = {}, 0
+        for name, (rows, cols) in self._shapes.items():
+            out[name] = p[at:at + rows * cols].reshape(rows, cols, order="F")
+            at += rows * cols
+        return out
+
+
+def ipopt_options(*, max_iter: int, max_wall_time_s: float, tol: float, acceptable_tol: float,
+                  expand: bool = False, extra: Sequence[tuple[str, Any]] = (),
+                  **ipopt: Any) -> dict[str, Any]:
+    """``nlpsol`` options for a silent IPOPT (no banner, no timing print).
+
+    Parameters
+    ----------
+    max_iter, max_wall_time_s, tol, acceptable_tol
+        IPOPT's ``max_iter``, ``max_wall_time`` (seconds), ``tol`` and ``acceptable_tol``.
+    expand
+        CasADi's ``expand`` (MX graphs evaluated as SX).
+    extra
+        Further IPOPT options as ``(name, value)`` pairs, applied last (user overrides).
+    **ipopt
+        Further IPOPT options by name (without the ``ipopt.`` prefix).
+    """
+    opts: dict[str, Any] = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                            "ipopt.max_iter": max_iter, "ipopt.max_wall_time": max_wall_time_s,
+                            "ipopt.tol": tol, "ipopt.acceptable_tol": acceptable_tol}
+    if expand:
+        opts["expand"] = True
+    for key, value in (*ipopt.items(), *extra):
+        opts[f"ipopt.{key}"] = value
+    return opts
+
+
 # ---------------------------------------------------------------------- kinematics
 def forward_kinematics(arm: Arm, q: ca.SX | ca.MX) -> tuple[list[Point2], Expr]:
     """Symbolic joint positions and end-effector heading of ``arm``.

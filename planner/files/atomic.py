@@ -1,4 +1,6 @@
-"""atomic (split from files.path_file)."""
+"""The one atomic writer: JSON and text outputs go to a temporary file in the target folder and
+are renamed into place, so a reader never sees a partial file and an existing one is replaced
+whole or not at all."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Path files: reading the formats users have, writing ours atomically.
+"""Path files: reading the formats users have, and the path-file JSON object of a result.
 
 Readers accept
 
@@ -7,6 +7,8 @@ Readers accept
 * a ``.npy`` array of shape ``(N, n)``;
 * course text: one configuration per line, comma- or space-separated (blank lines and lines
   starting with ``#`` are skipped).
+
+Outputs are written with :mod:`planner.files.atomic`.
 """
 
 from __future__ import annotations

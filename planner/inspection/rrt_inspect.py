@@ -43,7 +43,7 @@ from planner.inspection.viewpoint import ViewpointOptions, get_solver
 from planner.motion.connect import connect_chain
 from planner.motion.rrt import DEFAULT_STEP, Extension
 from planner.motion.run import check_budgets, check_step, options_dict
-from planner.motion.space import SpaceInformation
+from planner.motion.space_information import SpaceInformation
 from planner.motion.tree import SearchTree
 
 log = logging.getLogger(__name__)

@@ -23,13 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.metrics import Metric, path_cost
+from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.motion.goals import GoalMode, make_goal_region
 from planner.motion.rrt import SampleStream
-from planner.motion.run import check_budgets, check_step, failed_result, options_dict
-from planner.motion.space import JointSpace, SpaceInformation
+from planner.motion.run import build_result, check_budgets, check_step, failed_result
+from planner.motion.space import JointSpace
+from planner.motion.space_information import SpaceInformation
 from planner.motion.tree import SearchTree, speculation_depth
 
 log = logging.getLogger(__name__)
@@ -128,7 +129,7 @@ def plan_connect(problem: Problem, options: ConnectOptions | None = None,
     try:
         goal = make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
     except ValueError as exc:
-        return failed_result(PLANNER_NAME, options, problem.arm.n_joints, str(exc), t0)
+        return failed_result(problem, PLANNER_NAME, options, str(exc), t0)
     run = _ConnectRun(problem, SpaceInformation(problem, rng, goal), options, t0)
     return run.solve()
 
@@ -159,15 +160,10 @@ class _ConnectRun:
 
     def finish(self, status: Status, reason: str, iterations: int,
                path: np.ndarray | None = None) -> PlanResult:
-        arm = self.problem.arm
-        path = np.zeros((0, arm.n_joints)) if path is None else path
-        cost = path_cost(arm, path, Metric.JOINTS) if len(path) else math.inf
-        log.debug("%s: %s after %d iterations (%s)", PLANNER_NAME, status.value, iterations, reason)
-        return PlanResult(path=path, status=status, cost=cost, iterations=iterations,
-                          time_s=time.perf_counter() - self.t0,
-                          tree_size=sum(len(t) for t in self.trees), reason=reason,
-                          planner=PLANNER_NAME, options=options_dict(self.options),
-                          trees=tuple(t.to_tree() for t in self.trees))
+        return build_result(self.problem, PLANNER_NAME, self.options, status=status, reason=reason,
+                            started=self.t0, path=path, iterations=iterations,
+                            tree_size=sum(len(t) for t in self.trees),
+                            trees=tuple(t.to_tree() for t in self.trees))
 
     def solve(self) -> PlanResult:
         """The loop, speculatively batched like :func:`planner.motion.rrt.plan_rrt`.

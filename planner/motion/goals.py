@@ -1,4 +1,7 @@
-"""goals (split from motion.space)."""
+"""Goal regions: the goal as planners see it (a test on states plus a finite set of goal states).
+
+A position goal gets its goal states from inverse kinematics (:mod:`planner.motion.ik`).
+"""
 
 from __future__ import annotations
 

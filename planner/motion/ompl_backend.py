@@ -37,8 +37,7 @@ import sys
 import time
 import weakref
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
-from enum import Enum
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -52,136 +51,32 @@ from planner.core.pathcheck import START_TOLERANCE
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status, Tree
 from planner.motion.goals import make_goal_region
+from planner.motion.ompl_options import (
+    BATCH_PLANNERS,
+    GOAL_BIASED,
+    OPTIMIZING,
+    RANGED,
+    OmplOptions,
+    OmplPlanner,
+    SimplifyMethod,
+)
+from planner.motion.run import build_result
 from planner.motion.space import JointSpace
 
 log = logging.getLogger(__name__)
 
+
 #: Largest seed handed to OMPL's generator (OMPL rejects 0).
 MAX_OMPL_SEED = 2**31 - 1
+
 
 #: Interpolated states (fractions of the motion) checked with the plain-float state checker
 #: before the certified check, most informative first: the end state, then bisection points.
 PRECHECK_FRACTIONS = (1.0, 0.5, 0.25, 0.75)
 
+
 #: Most configurations whose joint positions the joints-metric objective keeps.
 FK_CACHE_SIZE = 200_000
-
-
-class OmplPlanner(str, Enum):
-    """OMPL geometric planners offered through the adapter (values are OMPL class names)."""
-
-    RRT = "RRT"
-    RRT_CONNECT = "RRTConnect"
-    RRT_STAR = "RRTstar"
-    KPIECE1 = "KPIECE1"
-    BKPIECE1 = "BKPIECE1"
-    LBKPIECE1 = "LBKPIECE1"
-    FMT = "FMT"
-    BFMT = "BFMT"
-
-
-#: Planners that accept a goal bias.
-_GOAL_BIASED = frozenset({OmplPlanner.RRT, OmplPlanner.RRT_STAR, OmplPlanner.KPIECE1})
-#: Planners that take a maximum extension length.
-_RANGED = frozenset({OmplPlanner.RRT, OmplPlanner.RRT_CONNECT, OmplPlanner.RRT_STAR,
-                     OmplPlanner.KPIECE1, OmplPlanner.BKPIECE1, OmplPlanner.LBKPIECE1})
-#: Planners that keep improving an asymptotically optimal solution until the budget ends.
-_OPTIMIZING = frozenset({OmplPlanner.RRT_STAR})
-#: Batch planners that take a number of samples.
-_BATCH = frozenset({OmplPlanner.FMT, OmplPlanner.BFMT})
-
-
-class SimplifyMethod(str, Enum):
-    """OMPL ``PathSimplifier`` operations offered by :func:`simplify_ompl`."""
-
-    #: ``reduceVertices``: random shortcuts between waypoints, repeated until no change.
-    REDUCE_VERTICES = "reduce_vertices"
-    #: ``partialShortcutPath``: shortcuts between points inside segments, moving one joint
-    #: subset at a time (OMPL's ``shortcutPath`` is not bound), repeated until no change.
-    SHORTCUT = "shortcut"
-    #: ``smoothBSpline``: B-spline smoothing of the waypoints.
-    SMOOTH_BSPLINE = "smooth_bspline"
-    #: ``simplify``: OMPL's default time-bounded mix of all of them.
-    SIMPLIFY = "simplify"
-    #: ``simplifyMax``: every operation until none improves the path (no time bound).
-    SIMPLIFY_MAX = "simplify_max"
-
-
-@dataclass(frozen=True)
-class OmplOptions:
-    """Options of :func:`plan_ompl`.
-
-    Attributes
-    ----------
-    planner
-        Which OMPL planner runs.
-    range
-        Longest extension of one planner step (radians, sum of absolute joint differences);
-        ``None`` keeps OMPL's default (a fifth of the space's extent). RRT-style and KPIECE
-        planners only.
-    goal_bias
-        Probability of extending toward a goal state (RRT, RRTstar, KPIECE1 only).
-    max_time_s
-        Wall-clock planning budget (seconds).
-    max_iterations
-        Budget in planner iterations, counted as polls of OMPL's termination condition
-        (one per planner iteration).
-    batch_samples
-        Samples drawn by the batch planners FMT and BFMT (OMPL's default of 1000 is slow
-        with the Python cost callbacks here: several seconds per run).
-    goal_samples
-        Most goal states offered for a position-only goal (inverse-kinematics solutions).
-    cost_threshold
-        RRTstar: stop once the solution's joints-metric cost (workspace units) is below
-        this; ``None`` optimises until the budget ends, ``inf`` (or ``"inf"``, as
-        :meth:`to_dict` writes it: JSON has no infinity) stops at the first solution.
-    simplify
-        Run OMPL's time-bounded path simplifier on the solution (``extra["raw_cost"]``
-        keeps the cost before). It usually converges well inside its budget; one cut short
-        by the budget may differ between runs with the same seed.
-    simplify_time_s
-        Budget of that simplification (seconds), on top of ``max_time_s``.
-    record_tree
-        Return the search tree(s) in :attr:`PlanResult.trees` (for pictures).
-    """
-
-    planner: OmplPlanner = OmplPlanner.RRT_CONNECT
-    range: float | None = None
-    goal_bias: float = 0.05
-    max_time_s: float = 10.0
-    max_iterations: int = 200_000
-    batch_samples: int = 200
-    goal_samples: int = 8
-    cost_threshold: float | None = None
-    simplify: bool = False
-    simplify_time_s: float = 1.0
-    record_tree: bool = True
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "planner", OmplPlanner(self.planner))
-        if self.range is not None and not (self.range > 0.0 and math.isfinite(self.range)):
-            raise ValueError(f"range must be a positive number of radians or None, got {self.range}")
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise ValueError(f"goal_bias must be in [0, 1], got {self.goal_bias}")
-        for name in ("max_time_s", "simplify_time_s"):
-            value = getattr(self, name)
-            if not value > 0.0:
-                raise ValueError(f"{name} must be a positive number of seconds, got {value}")
-        for name in ("max_iterations", "batch_samples", "goal_samples"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.cost_threshold is not None:
-            object.__setattr__(self, "cost_threshold", float(self.cost_threshold))
-            if not self.cost_threshold > 0.0:
-                raise ValueError(f"cost_threshold must be positive or None, got {self.cost_threshold}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (enums as their values, an infinite threshold as ``"inf"``)."""
-        out = asdict(self)
-        out["planner"] = self.planner.value
-        if self.cost_threshold is not None and math.isinf(self.cost_threshold):
-            out["cost_threshold"] = "inf"
-        return out
 
 
 # ---------------------------------------------------------------------- OMPL objects
@@ -360,6 +255,8 @@ def _seed_ompl(rng: np.random.Generator) -> int:
 
 #: Setups not yet garbage-collected; see :func:`_mute_leak_report_at_exit`.
 _LIVE_SETUPS: weakref.WeakSet[_OmplSetup] = weakref.WeakSet()
+
+
 _EXIT_GUARD: list[bool] = []
 
 
@@ -431,11 +328,11 @@ class _OmplSetup:
 def _make_planner(si: ob.SpaceInformation, options: OmplOptions) -> ob.Planner:
     kind = options.planner
     planner = getattr(og, kind.value)(si)
-    if options.range is not None and kind in _RANGED:
+    if options.range is not None and kind in RANGED:
         planner.setRange(options.range)
-    if kind in _GOAL_BIASED:
+    if kind in GOAL_BIASED:
         planner.setGoalBias(options.goal_bias)
-    if kind in _BATCH:
+    if kind in BATCH_PLANNERS:
         planner.setNumSamples(options.batch_samples)
     return planner
 
@@ -532,13 +429,9 @@ def _plan(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: 
     out = _solve(problem, options, rng, t0)
     n = problem.arm.n_joints
     path = np.zeros((0, n)) if out.path is None else out.path
-    return PlanResult(
-        path=path, status=out.status,
-        cost=path_cost(problem.arm, path, Metric.JOINTS) if len(path) else math.inf,
-        iterations=out.iterations, time_s=out.time_s or time.perf_counter() - t0,
-        tree_size=out.tree_size, reason=out.reason,
-        planner=f"ompl:{options.planner.value}", options=options.to_dict(), trees=out.trees,
-        extra=out.extra)
+    return build_result(problem, f"ompl:{options.planner.value}", options, status=out.status, reason=out.reason,
+                        started=t0, path=path, iterations=out.iterations, tree_size=out.tree_size,
+                        trees=out.trees, time_s=out.time_s or None, extra=out.extra)
 
 
 def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float) -> _Outcome:
@@ -554,7 +447,7 @@ def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0:
     ss = setup.ss
     setup.set_goal(region.position, region.tolerance, region.configs)
     ss.setStartState(setup.state(problem.start))
-    if options.planner in _OPTIMIZING:
+    if options.planner in OPTIMIZING:
         # OMPL stops an optimising planner once the cost is below the threshold; no cost is
         # below 0, so without a threshold it optimises until the budget ends
         threshold = 0.0 if options.cost_threshold is None else options.cost_threshold

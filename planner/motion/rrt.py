@@ -13,19 +13,18 @@ RRT — the same seed gives the same tree and path for every ``check_batch`` —
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
-from planner.core.metrics import Metric, path_cost
+from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.motion.goals import GoalMode, GoalRegion, make_goal_region
-from planner.motion.run import check_budgets, check_step, failed_result, options_dict
-from planner.motion.space import SpaceInformation
+from planner.motion.run import build_result, check_budgets, check_step, failed_result
+from planner.motion.space_information import SpaceInformation
 from planner.motion.tree import SearchTree, speculation_depth
 
 log = logging.getLogger(__name__)
@@ -163,7 +162,7 @@ def plan_rrt(problem: Problem, options: RrtOptions | None = None,
     try:
         goal = make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
     except ValueError as exc:
-        return failed_result(PLANNER_NAME, options, problem.arm.n_joints, str(exc), t0)
+        return failed_result(problem, PLANNER_NAME, options, str(exc), t0)
     si = SpaceInformation(problem, rng, goal)
     tree = SearchTree(si.space, options.metric, capacity=min(options.max_iterations + 1, 1 << 14))
     tree.add(si.start, -1)
@@ -224,9 +223,6 @@ def _grow(si: SpaceInformation, goal: GoalRegion, tree: SearchTree, stream: Samp
 
 def _result(problem: Problem, options: RrtOptions, tree: SearchTree, iterations: int, t0: float,
             status: Status, reason: str, vertex: int = 0) -> PlanResult:
-    path = tree.path_to(vertex) if status is Status.SOLVED else np.zeros((0, problem.arm.n_joints))
-    cost = path_cost(problem.arm, path, Metric.JOINTS) if len(path) else math.inf
-    log.debug("%s: %s after %d iterations (%s)", PLANNER_NAME, status.value, iterations, reason)
-    return PlanResult(path=path, status=status, cost=cost, iterations=iterations,
-                      time_s=time.perf_counter() - t0, tree_size=len(tree), reason=reason,
-                      planner=PLANNER_NAME, options=options_dict(options), trees=(tree.to_tree(),))
+    path = tree.path_to(vertex) if status is Status.SOLVED else None
+    return build_result(problem, PLANNER_NAME, options, status=status, reason=reason, started=t0, path=path,
+                        iterations=iterations, tree_size=len(tree), trees=(tree.to_tree(),))

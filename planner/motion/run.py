@@ -1,7 +1,8 @@
-"""run (split from motion.rrt)."""
+"""What every planner run shares: budget and step checks, the options record, the result builder."""
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import asdict
@@ -10,7 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from planner.core.result import PlanResult, Status
+from planner.core.metrics import Metric, path_cost
+from planner.core.problem import Problem
+from planner.core.result import PlanResult, Status, Tree
+
+log = logging.getLogger(__name__)
 
 
 def check_budgets(max_time_s: float, max_iterations: int) -> None:
@@ -32,8 +37,54 @@ def options_dict(options: Any) -> dict[str, Any]:
     return {k: (v.value if isinstance(v, Enum) else v) for k, v in asdict(options).items()}
 
 
-def failed_result(planner: str, options: Any, n_joints: int, reason: str, t0: float) -> PlanResult:
+def options_record(options: Any) -> dict[str, Any]:
+    """The JSON-ready record of a planner's options: its own ``to_dict()`` when it has one."""
+    to_dict = getattr(options, "to_dict", None)
+    return to_dict() if callable(to_dict) else options_dict(options)
+
+
+def build_result(problem: Problem, planner: str, options: Any, *, status: Status, reason: str,
+                 started: float, path: np.ndarray | None = None, iterations: int = 0, tree_size: int = 0,
+                 trees: tuple[Tree, ...] = (), inspection: bool = False, time_s: float | None = None,
+                 extra: dict[str, Any] | None = None) -> PlanResult:
+    """The one way a planner run makes its :class:`PlanResult`.
+
+    Parameters
+    ----------
+    problem
+        The problem planned on (its arm prices the path).
+    planner, options
+        The planner's name and options (recorded with :func:`options_record`).
+    status, reason
+        How the run ended, in one line.
+    started
+        ``time.perf_counter()`` at the start of the run; ``time_s`` overrides the elapsed time.
+    path
+        Waypoints ``(N, n)`` (radians); ``None`` or empty when there is none.
+    inspection
+        Also report ``coverage``, ``seen`` and ``extra["new_seen"]`` of ``path`` (inspection
+        planners).
+    extra
+        Planner-specific JSON-ready figures.
+    """
+    arm = problem.arm
+    path = np.zeros((0, arm.n_joints)) if path is None else np.asarray(path, dtype=float)
+    cost = path_cost(arm, path, Metric.JOINTS) if len(path) else math.inf
+    extra = dict(extra or {})
+    coverage, seen = None, ()
+    if inspection:
+        vis = problem.visibility
+        first = vis.first_seen(path) if len(path) else np.full(vis.n_points, -1)
+        coverage = float((first >= 0).mean())
+        seen = tuple(int(i) for i in np.nonzero(first >= 0)[0])
+        extra = {"new_seen": vis.new_seen(path), **extra}
+    log.debug("%s: %s after %d iterations (%s)", planner, status.value, iterations, reason)
+    return PlanResult(path=path, status=status, cost=cost, iterations=iterations,
+                      time_s=time.perf_counter() - started if time_s is None else time_s,
+                      tree_size=tree_size, reason=reason, coverage=coverage, seen=seen, planner=planner,
+                      options=options_record(options), trees=trees, extra=extra)
+
+
+def failed_result(problem: Problem, planner: str, options: Any, reason: str, started: float) -> PlanResult:
     """A ``FAILED`` result without a path (the planner could not start, e.g. no goal states)."""
-    return PlanResult(path=np.zeros((0, n_joints)), status=Status.FAILED, cost=math.inf, iterations=0,
-                      time_s=time.perf_counter() - t0, tree_size=0, reason=reason,
-                      planner=planner, options=options_dict(options))
+    return build_result(problem, planner, options, status=Status.FAILED, reason=reason, started=started)

@@ -37,7 +37,7 @@ import numpy as np
 from planner.core.metrics import Metric, joint_delta, path_cost
 from planner.core.pathcheck import START_TOLERANCE
 from planner.core.problem import Problem
-from planner.motion.ompl_backend import SimplifyMethod
+from planner.motion.ompl_options import SimplifyMethod
 from planner.post.path_nlp import NlpOptions, path_nlp, resample, unwrap
 from planner.post.shortcut import ShortcutOptions, shortcut_path
 

@@ -20,7 +20,7 @@ from planner.inspection.rrt_inspect import (
     indices_of,
     plan_inspection,
 )
-from planner.motion.space import SpaceInformation
+from planner.motion.space_information import SpaceInformation
 
 ROOT = Path(__file__).resolve().parents[2]
 ROOM = ROOT / "problems" / "room_inspection.json"

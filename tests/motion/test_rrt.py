@@ -15,7 +15,7 @@ from planner.core.result import PlanResult, Status
 from planner.core.world import World
 from planner.motion.goals import GoalMode
 from planner.motion.rrt import Extension, RrtOptions, SampleStream, plan_rrt
-from planner.motion.space import SpaceInformation
+from planner.motion.space_information import SpaceInformation
 
 #: Iteration budget of the room tests (the seeds below solve well within it).
 ROOM_BUDGET = 3000

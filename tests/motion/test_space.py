@@ -12,7 +12,8 @@ from planner.core.metrics import Metric, distance, joint_delta
 from planner.core.problem import Goal, Problem
 from planner.core.world import World
 from planner.motion.goals import GoalMode, GoalRegion, make_goal_region
-from planner.motion.space import JointSpace, SpaceInformation
+from planner.motion.space import JointSpace
+from planner.motion.space_information import SpaceInformation
 
 LIMITED = Arm(links=(50.0, 40.0, 30.0), joint_limits=((-1.0, 1.0), (-math.pi, math.pi), (0.0, 2.0)))
 
