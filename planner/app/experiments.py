@@ -35,21 +35,17 @@ from typing import Any
 
 import numpy as np
 
-from planner.core.pathcheck import check_path
+from planner.app.pipeline import PlannerFn, plan
+from planner.app.registry import run_planner
 from planner.core.problem import Problem
-from planner.core.result import PlanResult, Status
 from planner.files.atomic import write_text_atomic
 from planner.files.problem_file import load_problem
 
 log = logging.getLogger(__name__)
 
-#: ``planner_fn(problem, kind, options, seed) -> PlanResult``, e.g. ``run_planner``.
-PlannerFn = Callable[[Problem, str, Mapping[str, Any], int], PlanResult]
 
 #: Environment variables pinning numerical libraries to one thread in worker processes.
 SINGLE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-#: A run reaches the target coverage when its coverage is at least the target minus this.
-COVERAGE_TOLERANCE = 1e-9
 #: Points of the time axis of success and cost curves.
 CURVE_POINTS = 200
 #: Name of the per-run records file.
@@ -175,16 +171,11 @@ class RunSpec:
     setting: Setting
     seed: int
     budget: tuple[tuple[str, Any], ...] = ()
+    post: str | None = None
 
 
 _WORKER_PLANNER: PlannerFn | None = None
 _PROBLEM_CACHE: dict[str, Problem] = {}
-
-
-def _default_planner() -> PlannerFn:
-    from planner.app.registry import run_planner  # the registry imports every planner
-
-    return run_planner
 
 
 def _init_worker(planner_fn: PlannerFn | None) -> None:
@@ -199,33 +190,25 @@ def _problem(path: str) -> Problem:
 
 
 def _run_spec(spec: RunSpec) -> dict[str, Any]:
-    fn = _WORKER_PLANNER or _default_planner()
+    fn = _WORKER_PLANNER or run_planner
     return run_one(_problem(spec.problem_file), spec.setting, spec.seed, dict(spec.budget), fn,
-                   index=spec.index, problem_file=spec.problem_file)
-
-
-def target_coverage(problem: Problem, options: Mapping[str, Any]) -> float | None:
-    """Coverage a run must reach: the ``coverage`` option, else the problem's; ``None`` without points."""
-    if problem.n_points == 0:
-        return None
-    if options.get("coverage") is not None:
-        return float(options["coverage"])
-    return problem.inspection.coverage
+                   index=spec.index, problem_file=spec.problem_file, post=spec.post)
 
 
 def run_one(problem: Problem, setting: Setting, seed: int, budget: Mapping[str, Any],
-            planner_fn: PlannerFn, *, index: int = 0, problem_file: str = "") -> dict[str, Any]:
-    """Run one planner call and re-check its path; returns the JSON-ready record.
+            planner_fn: PlannerFn, *, index: int = 0, problem_file: str = "",
+            post: str | None = None) -> dict[str, Any]:
+    """Run one :func:`planner.app.pipeline.plan` call; returns the JSON-ready record.
 
-    ``success`` is decided by :func:`planner.core.pathcheck.check_path` alone: the path is valid,
-    reaches the goal (if the problem has one) and reaches the target coverage (if it has
-    points). ``status`` is what the planner claimed; ``agrees`` says whether the claim
-    (solved or not) matches the checker.
+    ``success`` is decided by :func:`planner.core.pathcheck.check_path` alone (see
+    :attr:`planner.app.pipeline.Outcome.success`): the path is valid, reaches the goal (if the
+    problem has one) and reaches the target coverage (if it has points). ``status`` is what the
+    planner claimed; ``agrees`` says whether the claim (solved or not) matches the checker.
+    ``post`` is the post-processing method (``None``: the planner's own path is judged).
     """
     options = setting.options_with(budget)
-    result = planner_fn(problem, setting.planner, options, seed)
-    path = np.asarray(result.path, dtype=float)
-    target = target_coverage(problem, options)
+    out = plan(problem, setting.planner, options, seed, post=post, planner_fn=planner_fn)
+    result, report = out.result, out.check
     record: dict[str, Any] = {
         "index": index,
         "problem": problem.name,
@@ -239,32 +222,32 @@ def run_one(problem: Problem, setting: Setting, seed: int, budget: Mapping[str, 
         "iterations": int(result.iterations),
         "tree_size": int(result.tree_size),
         "time_s": float(result.time_s),
-        "n_waypoints": len(path),
-        "target_coverage": target,
+        "n_waypoints": len(result.path),
+        "target_coverage": out.target,
     }
-    if len(path):
-        report = check_path(problem, path)
-        coverage_ok = target is None or report.coverage >= target - COVERAGE_TOLERANCE
-        success = report.valid and report.goal_reached is not False and coverage_ok
+    if post is not None:
+        record.update(post=post, raw_cost=out.raw_cost,
+                      post_time_s=None if out.smoothing is None else out.smoothing.time_s)
+    if report is not None:
         record.update(valid=report.valid, goal_reached=report.goal_reached,
                       coverage=report.coverage, cost=report.cost, cost_cspace=report.cost_cspace,
                       check_problem=report.problems[0] if report.problems else None)
     else:
-        success = False
         record.update(valid=False, goal_reached=None if problem.goal is None else False,
-                      coverage=None if target is None else 0.0, cost=None, cost_cspace=None,
+                      coverage=None if out.target is None else 0.0, cost=None, cost_cspace=None,
                       check_problem="no path")
-    record["success"] = bool(success)
-    record["agrees"] = (result.status is Status.SOLVED) == success
+    record["success"] = out.success
+    record["agrees"] = out.agrees
     return record
 
 
 def make_specs(problem_files: Sequence[str | Path], settings: Sequence[Setting],
-               seeds: Sequence[int], budget: Mapping[str, Any] | None = None) -> list[RunSpec]:
-    """Every problem x setting x seed, in that order."""
+               seeds: Sequence[int], budget: Mapping[str, Any] | None = None,
+               post: str | None = None) -> list[RunSpec]:
+    """Every problem x setting x seed, in that order (``post``: the post-processing method of every run)."""
     frozen_budget = tuple(sorted((budget or {}).items()))
     combos = itertools.product(problem_files, settings, seeds)
-    return [RunSpec(i, str(p), s, int(seed), frozen_budget) for i, (p, s, seed) in enumerate(combos)]
+    return [RunSpec(i, str(p), s, int(seed), frozen_budget, post) for i, (p, s, seed) in enumerate(combos)]
 
 
 @contextlib.contextmanager

@@ -1,18 +1,26 @@
-"""The planner registry: one entry point for the command line, benchmarks and experiments.
+"""The planner registry: one table of every planner, one entry point for all callers.
 
-:func:`run_planner` takes a planner kind, a plain mapping of options (as parsed from a command
-line or an experiment grid) and a seed, builds the planner's frozen options dataclass — an
-unknown key or a bad value raises ``ValueError`` before anything runs — and returns the
-planner's :class:`~planner.core.result.PlanResult`. The OMPL kinds are served by
-:mod:`planner.motion.ompl_backend`, imported only when one is asked for.
+:data:`REGISTRY` maps a planner's command-line name to its row: the options dataclass and the
+runner (both loaded on first use, so asking for ``rrt-connect`` imports neither OMPL nor
+CasADi), whether it plans inspection paths, and the options a row fixes (the OMPL rows, one per
+:class:`~planner.motion.ompl_options.OmplPlanner`, are generated and fix ``planner``).
+:class:`PlannerKind` is the Enum of those names. :func:`run_planner` takes a kind, a plain
+mapping of options (as parsed from a command line or an experiment grid) and a seed, builds the
+options dataclass — an unknown key or a bad value raises ``ValueError`` before anything runs —
+and returns the planner's :class:`~planner.core.result.PlanResult`.
+
+A new planner is one function ``plan_x(problem, options, rng) -> PlanResult``, one frozen
+options dataclass, and one row in :data:`REGISTRY`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import typing
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
@@ -20,30 +28,112 @@ import numpy as np
 
 from planner.core.problem import Problem
 from planner.core.result import PlanResult
-from planner.inspection.rrt_inspect import InspectionOptions, plan_inspection
-from planner.inspection.tour import TourOptions, plan_viewpoint_tour
-from planner.motion.connect import ConnectOptions, plan_connect
-from planner.motion.rrt import RrtOptions, plan_rrt
+from planner.motion.ompl_options import OmplPlanner
 
+#: ``runner(problem, options, rng) -> PlanResult``.
+Runner = Callable[[Problem, Any, np.random.Generator], PlanResult]
 #: Prefix of the kinds served by the OMPL backend.
 OMPL_PREFIX = "ompl:"
 
 
-class PlannerKind(str, Enum):
-    """Planners :func:`run_planner` can run (values are the command-line names)."""
+@functools.cache
+def _rrt_connect() -> tuple[type, Runner]:
+    from planner.motion.connect import ConnectOptions, plan_connect
 
-    RRT_CONNECT = "rrt-connect"
-    RRT = "rrt"
-    OMPL_RRT_CONNECT = "ompl:RRTConnect"
-    OMPL_RRT = "ompl:RRT"
-    OMPL_RRT_STAR = "ompl:RRTstar"
-    OMPL_KPIECE1 = "ompl:KPIECE1"
-    OMPL_BKPIECE1 = "ompl:BKPIECE1"
-    OMPL_LBKPIECE1 = "ompl:LBKPIECE1"
-    OMPL_FMT = "ompl:FMT"
-    OMPL_BFMT = "ompl:BFMT"
-    RRT_INSPECT = "rrt-inspect"
-    VIEWPOINT_TOUR = "viewpoint-tour"
+    return ConnectOptions, plan_connect
+
+
+@functools.cache
+def _rrt() -> tuple[type, Runner]:
+    from planner.motion.rrt import RrtOptions, plan_rrt
+
+    return RrtOptions, plan_rrt
+
+
+def _plan_ompl(problem: Problem, options: Any, rng: np.random.Generator) -> PlanResult:
+    from planner.motion.ompl_backend import plan_ompl  # imports OMPL
+
+    return plan_ompl(problem, options, rng)
+
+
+@functools.cache
+def _ompl() -> tuple[type, Runner]:
+    from planner.motion.ompl_options import OmplOptions
+
+    return OmplOptions, _plan_ompl
+
+
+@functools.cache
+def _rrt_inspect() -> tuple[type, Runner]:
+    from planner.inspection.rrt_inspect import InspectionOptions, plan_inspection
+
+    return InspectionOptions, plan_inspection
+
+
+@functools.cache
+def _viewpoint_tour() -> tuple[type, Runner]:
+    from planner.inspection.tour import TourOptions, plan_viewpoint_tour
+
+    return TourOptions, plan_viewpoint_tour
+
+
+@dataclass(frozen=True)
+class PlannerEntry:
+    """One row of :data:`REGISTRY`.
+
+    Attributes
+    ----------
+    name
+        Command-line name, e.g. ``"rrt-connect"`` or ``"ompl:RRTConnect"``.
+    load
+        Imports the planner's module and returns ``(options class, runner)``.
+    inspection
+        Whether it plans inspection paths (needs inspection points, not a goal).
+    fixed
+        Option values the row sets itself (not user options), as ``(name, value)`` pairs.
+    """
+
+    name: str
+    load: Callable[[], tuple[type, Runner]]
+    inspection: bool = False
+    fixed: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def options_class(self) -> type:
+        """The planner's frozen options dataclass."""
+        return self.load()[0]
+
+    @property
+    def runner(self) -> Runner:
+        """``runner(problem, options, rng) -> PlanResult``."""
+        return self.load()[1]
+
+
+#: Every planner, in the order the command line lists them.
+REGISTRY: dict[str, PlannerEntry] = {e.name: e for e in (
+    PlannerEntry("rrt-connect", _rrt_connect),
+    PlannerEntry("rrt", _rrt),
+    *(PlannerEntry(OMPL_PREFIX + p.value, _ompl, fixed=(("planner", p),)) for p in OmplPlanner),
+    PlannerEntry("rrt-inspect", _rrt_inspect, inspection=True),
+    PlannerEntry("viewpoint-tour", _viewpoint_tour, inspection=True),
+)}
+
+
+def _member_name(name: str) -> str:
+    """Enum member name of a registry name: ``rrt-connect`` -> ``RRT_CONNECT``,
+    ``ompl:RRTConnect`` -> ``OMPL_RRT_CONNECT``."""
+    if name.startswith(OMPL_PREFIX):
+        return "OMPL_" + OmplPlanner(name[len(OMPL_PREFIX):]).name
+    return name.upper().replace("-", "_")
+
+
+class _Kind(str, Enum):
+    """Base of :class:`PlannerKind`: what a kind says about its registry row."""
+
+    @property
+    def entry(self) -> PlannerEntry:
+        """This kind's row of :data:`REGISTRY`."""
+        return REGISTRY[self.value]
 
     @property
     def is_ompl(self) -> bool:
@@ -57,12 +147,14 @@ class PlannerKind(str, Enum):
             raise ValueError(f"{self.value} is not an OMPL planner")
         return self.value[len(OMPL_PREFIX):]
 
-
     @property
     def is_inspection(self) -> bool:
         """Whether this kind plans inspection paths (needs inspection points)."""
-        return self in (PlannerKind.RRT_INSPECT, PlannerKind.VIEWPOINT_TOUR)
+        return self.entry.inspection
 
+
+#: Planners :func:`run_planner` can run (values are the command-line names), one per registry row.
+PlannerKind = _Kind("PlannerKind", {_member_name(name): name for name in REGISTRY})
 
 #: The default planner for motion problems.
 DEFAULT_MOTION_PLANNER = PlannerKind.RRT_CONNECT
@@ -79,25 +171,11 @@ def planner_kind(kind: PlannerKind | str) -> PlannerKind:
         raise ValueError(f"unknown planner {kind!r} (choose from {choices})") from None
 
 
-def _options_class(kind: PlannerKind) -> type:
-    if kind is PlannerKind.RRT_CONNECT:
-        return ConnectOptions
-    if kind is PlannerKind.RRT:
-        return RrtOptions
-    if kind is PlannerKind.RRT_INSPECT:
-        return InspectionOptions
-    if kind is PlannerKind.VIEWPOINT_TOUR:
-        return TourOptions
-    from planner.motion.ompl_options import OmplOptions
-
-    return OmplOptions
-
-
 def option_names(kind: PlannerKind | str) -> tuple[str, ...]:
-    """Option keys accepted by ``kind`` (the fields of its options dataclass)."""
-    kind = planner_kind(kind)
-    names = tuple(f.name for f in dataclasses.fields(_options_class(kind)))
-    return tuple(n for n in names if not (kind.is_ompl and n == "planner"))
+    """Option keys accepted by ``kind`` (the fields of its options dataclass it does not fix)."""
+    entry = planner_kind(kind).entry
+    fixed = {name for name, _ in entry.fixed}
+    return tuple(f.name for f in dataclasses.fields(entry.options_class) if f.name not in fixed)
 
 
 def _convert(value: Any, hint: Any) -> Any:
@@ -140,7 +218,7 @@ def make_options(kind: PlannerKind | str, options: Mapping[str, Any] | None = No
         Unknown planner, unknown key (the message lists the valid ones) or a bad value.
     """
     kind = planner_kind(kind)
-    cls = _options_class(kind)
+    cls = kind.entry.options_class
     options = dict(options or {})
     allowed = option_names(kind)
     unknown = sorted(set(options) - set(allowed))
@@ -154,28 +232,11 @@ def make_options(kind: PlannerKind | str, options: Mapping[str, Any] | None = No
             values[key] = _convert(value, hints[key])
         except ValueError as exc:
             raise ValueError(f"option {key!r}: {exc}") from None
-    if kind.is_ompl:
-        from planner.motion.ompl_options import OmplPlanner
-
-        values["planner"] = OmplPlanner(kind.ompl_name)
+    values.update(kind.entry.fixed)
     try:
         return cls(**values)
     except TypeError as exc:  # e.g. a non-numeric value compared in __post_init__
         raise ValueError(f"bad option value for planner {kind.value}: {exc}") from None
-
-
-def _ompl_runner(problem: Problem, options: Any, rng: np.random.Generator) -> PlanResult:
-    from planner.motion.ompl_backend import plan_ompl
-
-    return plan_ompl(problem, options, rng)
-
-
-_RUNNERS: dict[type, Callable[[Problem, Any, np.random.Generator], PlanResult]] = {
-    ConnectOptions: plan_connect,
-    RrtOptions: plan_rrt,
-    InspectionOptions: plan_inspection,
-    TourOptions: plan_viewpoint_tour,
-}
 
 
 def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANNER,
@@ -199,6 +260,6 @@ def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANN
     ValueError
         Unknown planner or option, or a bad option value (raised before planning starts).
     """
+    kind = planner_kind(kind)
     opts = make_options(kind, options)
-    runner = _RUNNERS.get(type(opts), _ompl_runner)
-    return runner(problem, opts, np.random.default_rng(seed))
+    return kind.entry.runner(problem, opts, np.random.default_rng(seed))

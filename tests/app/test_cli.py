@@ -126,6 +126,7 @@ def test_info_position_goal(capsys, problems_dir: Path) -> None:
     assert "goal      position (165.0, 140.0) (within reach), tolerance 2" in out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["room_inspection", "snake_inspection", "iris_like"])
 def test_info_inspection_problem(capsys, problems_dir: Path, name: str) -> None:
     problem = load_problem(problems_dir / f"{name}.json")

@@ -135,6 +135,7 @@ def test_curves_from_known_records() -> None:
     assert ex.Stats.of([3.0]).sd == 0.0
 
 
+@pytest.mark.slow
 def test_write_outputs(tmp_path: Path, open_files: tuple[str, str]) -> None:
     motion_file, points_file = open_files
     settings = [ex.Setting("fake", (("goal_bias", 0.05),)), ex.Setting("fake", (("goal_bias", 0.2),))]
@@ -164,6 +165,7 @@ def test_write_outputs(tmp_path: Path, open_files: tuple[str, str]) -> None:
 
 
 # ---------------------------------------------------------------------- the real planner
+@pytest.mark.slow
 def test_real_planner_same_records_with_one_or_two_workers(room_motion: Problem) -> None:
     planners = pytest.importorskip("planner.app.registry")
     assert callable(planners.run_planner)

@@ -45,6 +45,7 @@ def iris_estimate(iris_like: Problem) -> ViewableEstimate:
     return estimate_viewable(iris_like, rng=np.random.default_rng(INFO_SEED))
 
 
+@pytest.mark.slow
 def test_room_all_points_viewable_with_the_help_of_ik(capsys, problems_dir, room_inspection) -> None:
     out = info(capsys, problems_dir / "room_inspection.json")
     assert "viewable  ≈ 28 of 28 (sampling + IK); unseeable: []" in out.splitlines()
@@ -53,6 +54,7 @@ def test_room_all_points_viewable_with_the_help_of_ik(capsys, problems_dir, room
     assert est.by_ik > 0  # with a 60-unit range, sampling alone misses some of the room's points
 
 
+@pytest.mark.slow
 def test_iris_like_has_unseeable_points(capsys, problems_dir, iris_like, iris_estimate) -> None:
     est = iris_estimate
     assert_witnesses(iris_like, est)

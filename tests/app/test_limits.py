@@ -148,6 +148,7 @@ def test_scenes_need_what_they_claim() -> None:
 
 
 # ---------------------------------------------------------------------- motion planners
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", sorted(SCENES))
 @pytest.mark.parametrize("kind", MOTION_KINDS, ids=lambda k: k.value)
 def test_motion_planners_keep_limited_joints_inside(kind: PlannerKind, scene: str) -> None:
@@ -206,6 +207,7 @@ def rrt_paths() -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize(("scene", "method"), [("sweep", m) for m in SmoothMethod]
                          + [("corner", SmoothMethod.ALL)], ids=str)
+@pytest.mark.slow
 def test_smoother_keeps_limited_joints_inside(rrt_paths, scene: str, method: SmoothMethod) -> None:
     problem, path = SCENES[scene], rrt_paths[scene]
     out, report = smooth(problem, path, no_clock(method), np.random.default_rng(0))
@@ -237,6 +239,7 @@ INSPECTION_BUDGETS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", INSPECTION_KINDS, ids=lambda k: k.value)
 def test_inspection_planners_keep_limited_joints_inside(kind: PlannerKind) -> None:
     result = run_planner(TINY_IRIS, kind, INSPECTION_BUDGETS[kind], INSPECTION_SEED)
@@ -342,6 +345,7 @@ def test_metric_is_offered_by_the_tree_planners() -> None:
     assert {PlannerKind.RRT, PlannerKind.RRT_CONNECT, PlannerKind.RRT_INSPECT} <= set(METRIC_KINDS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", METRIC_KINDS, ids=lambda k: k.value)
 def test_cspace_metric_as_planning_cost(kind: PlannerKind) -> None:
     if kind.is_inspection:  # a short run: the point is the metric, not full coverage

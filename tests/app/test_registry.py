@@ -110,6 +110,7 @@ def _plan(tmp_path: Path, *args: str) -> tuple[int, dict]:
     return code, json.loads(out.read_text()) if out.exists() else {}
 
 
+@pytest.mark.slow
 def test_cli_plan_writes_a_checkable_path_file(tmp_path: Path, capsys) -> None:
     code, data = _plan(tmp_path, str(ROOM), "--seed", "3", "--max-iterations", "3000")
     assert code == 0
@@ -123,6 +124,7 @@ def test_cli_plan_writes_a_checkable_path_file(tmp_path: Path, capsys) -> None:
     assert main(["check", str(ROOM), str(tmp_path / "path.json")]) == 0
 
 
+@pytest.mark.slow
 def test_cli_plan_same_seed_same_file(tmp_path: Path) -> None:
     args = (str(ROOM), "--planner", "rrt", "--extend", "e2", "--step", "0.8", "--goal-bias", "0.2",
             "--seed", "5", "--max-iterations", "3000")
@@ -135,6 +137,7 @@ def test_cli_plan_same_seed_same_file(tmp_path: Path) -> None:
     assert a["planner"]["step"] == 0.8 and a["planner"]["goal_bias"] == 0.2
 
 
+@pytest.mark.slow
 def test_cli_plan_course_map(tmp_path: Path, course_maps: Path) -> None:
     code, data = _plan(tmp_path, str(course_maps / "map_mp.json"), "--seed", "1", "--max-iterations", "3000")
     assert code == 0 and data["status"] == "solved"
@@ -178,6 +181,7 @@ def test_cli_plan_motion_planner_without_goal_exits_2(capsys) -> None:
     assert "goal" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_plan_writes_a_png(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     png = tmp_path / "plan.png"

@@ -189,6 +189,7 @@ def test_experiment_plots_draw_one_series_per_setting(ax) -> None:
 
 
 # ---------------------------------------------------------------------- files
+@pytest.mark.slow
 def test_save_plan_png(tmp_path: Path, room_motion: Problem, room_inspection: Problem) -> None:
     rng = np.random.default_rng(0)
     configs = rng.uniform(-np.pi, np.pi, (50, 4))
@@ -247,6 +248,7 @@ def test_importing_viz_does_not_import_matplotlib() -> None:
     assert out.stdout.strip() == "False"
 
 
+@pytest.mark.slow
 def test_default_spacing_scales_with_the_world(tmp_path: Path, room_motion: Problem) -> None:
     from planner.files.problem_file import problem_from_dict, problem_to_dict
 

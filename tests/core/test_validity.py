@@ -200,6 +200,7 @@ def test_bundled_problems_agree_with_reference(name: str, request: pytest.Fixtur
     assert 0 < n_valid < compared  # both outcomes occur, so the comparison has teeth
 
 
+@pytest.mark.slow
 @given(data=st.data())
 def test_fast_validity_agrees_with_shapely_reference(data: st.DataObject) -> None:
     world = data.draw(worlds())

@@ -111,6 +111,7 @@ def test_sight_along_the_arms_own_links(mode: str) -> None:
     assert seen[0].tolist() == [False, False, False, True, True, True]
 
 
+@pytest.mark.slow
 def test_iris_like_many_configurations(problems_dir, mode: str) -> None:
     """Valid and invalid configurations of the 400-point, self-occluding scene."""
     from planner.files.problem_file import load_problem

@@ -30,6 +30,9 @@ from planner.motion.ompl_backend import (
     simplify_ompl,
 )
 
+#: Every test here drives OMPL through its Python bindings.
+pytestmark = pytest.mark.slow
+
 #: Generous wall-clock limit: the iteration budgets below decide every run.
 NEVER_S = 600.0
 #: Iteration budget of the solving tests (seed 0 needs at most ~2,100 with these options).

@@ -1,0 +1,46 @@
+"""``planner check PROBLEM PATH``: validate a path with the independent checker."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+
+from planner.app.cli.common import EXIT_INVALID, EXIT_OK
+from planner.core.pathcheck import check_path
+from planner.files.path_file import read_path
+from planner.files.problem_file import load_problem
+
+log = logging.getLogger("planner")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``planner check PROBLEM PATH``."""
+    problem = load_problem(args.problem)
+    configs = read_path(args.path, problem.arm.n_joints)
+    report = check_path(problem, configs)
+    if args.json:
+        print(json.dumps(report.to_dict()))
+    else:
+        head = "valid" if report.valid else f"INVALID: {report.problems[0]}"
+        parts = [head, f"{report.n_waypoints} waypoints", f"cost {report.cost:.1f} (joints)",
+                 f"{report.cost_cspace:.3f} rad (cspace)"]
+        if report.goal_reached is not None:
+            parts.append("goal reached" if report.goal_reached else "goal NOT reached")
+        if report.coverage is not None:
+            parts.append(f"coverage {report.coverage:.3f} ({len(report.seen)}/{problem.n_points})")
+        print(", ".join(parts))
+        for extra in report.problems[1:]:
+            print(f"  also: {extra}")
+    return EXIT_OK if report.valid else EXIT_INVALID
+
+
+#: ``planner plan`` flags and the planner option each sets (OMPL planners call the step "range").
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("check", help="validate a path against a problem")
+    p.add_argument("problem", help="problem file (native or course JSON)")
+    p.add_argument("path", help="path file (JSON, .npy or course text)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
