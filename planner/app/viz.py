@@ -19,10 +19,7 @@ nothing and the data functions (:func:`motion_frames`, :func:`first_seen`) run w
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from enum import IntEnum
@@ -35,6 +32,7 @@ from planner.core.arm import Arm
 from planner.core.metrics import Metric, interpolate, path_cost
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Tree
+from planner.files.atomic import atomic_output
 from planner.files.errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -601,29 +599,6 @@ def new_figure(size: tuple[float, float]) -> Figure:
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
-
-
-@contextlib.contextmanager
-def atomic_output(out_path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path next to ``out_path`` (same suffix); rename it over ``out_path`` on success.
-
-    The temporary file is removed when the body raises, so a failed write leaves any existing
-    file untouched.
-    """
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.stem}.", suffix=out_path.suffix,
-                               dir=out_path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the usual permissions
-        yield Path(tmp)
-        os.replace(tmp, out_path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_figure(fig: Figure, out_path: str | Path, dpi: float = PNG_DPI) -> None:

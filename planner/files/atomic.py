@@ -4,10 +4,12 @@ whole or not at all."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import tempfile
+from collections.abc import Iterator
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -31,19 +33,30 @@ def write_json_atomic(path: str | Path, data: Any) -> None:
     write_text_atomic(path, text)
 
 
-def write_text_atomic(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+@contextlib.contextmanager
+def atomic_output(out_path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path next to ``out_path`` (same suffix); rename it over ``out_path`` on success.
+
+    The temporary file gets the usual mode (``0o666`` less the umask). It is removed when the
+    body raises, so a failed write leaves any existing file untouched.
+    """
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.stem}.", suffix=out_path.suffix, dir=out_path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, _DEFAULT_MODE & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
+        os.chmod(tmp, _DEFAULT_MODE & ~_umask())  # mkstemp makes 0600
+        yield Path(tmp)
+        os.replace(tmp, out_path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
 
 
 def json_ready(value: Any) -> Any:

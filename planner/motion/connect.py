@@ -135,7 +135,7 @@ def plan_connect(problem: Problem, options: ConnectOptions | None = None,
 
 
 @dataclass
-class _Outcome:
+class _IterationOutcome:
     """What one full extend-and-connect iteration did."""
 
     #: ``(tree side, vertex indices)`` of every vertex added.
@@ -221,7 +221,7 @@ class _ConnectRun:
             done += cut
             side = (side + cut) % 2
 
-    def extend_connect(self, side: int, i_near: int, q_near: np.ndarray, q_new: np.ndarray) -> _Outcome:
+    def extend_connect(self, side: int, i_near: int, q_near: np.ndarray, q_new: np.ndarray) -> _IterationOutcome:
         """Extend tree ``side`` from vertex ``i_near`` to the valid state ``q_new``, then connect
         the other tree toward it greedily."""
         si, space, step = self.si, self.si.space, self.options.step
@@ -235,9 +235,9 @@ class _ConnectRun:
         froms = np.vstack((q_near, q_b, chain[: reach - 1])) if reach else q_near[None]
         ok = si.motions_valid(froms, np.vstack((q_new, chain[:reach])), screen=False)
         if not ok[0]:
-            return _Outcome(added=[])
+            return _IterationOutcome(added=[])
         v = ta.add(q_new, i_near)
-        out = _Outcome(added=[(side, np.array([v]))])
+        out = _IterationOutcome(added=[(side, np.array([v]))])
         if side == 0 and self.position_goal and self.goal.reached(q_new)[0]:
             out.path, out.reason = ta.path_to(v), "a start-tree vertex reached the goal"
             return out

@@ -412,7 +412,7 @@ def plan_ompl(problem: Problem, options: OmplOptions | None = None,
 
 
 @dataclass
-class _Outcome:
+class _SolveOutcome:
     """What :func:`_solve` learnt, before it becomes a :class:`PlanResult`."""
 
     status: Status
@@ -434,15 +434,15 @@ def _plan(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: 
                         trees=out.trees, time_s=out.time_s or None, extra=out.extra)
 
 
-def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float) -> _Outcome:
+def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float) -> _SolveOutcome:
     if problem.goal is None:
-        return _Outcome(Status.FAILED, "the problem has no goal")
+        return _SolveOutcome(Status.FAILED, "the problem has no goal")
     _quiet_ompl()
     seed = _seed_ompl(rng)
     try:
         region = make_goal_region(problem, rng, ik_solutions=options.goal_samples)
     except ValueError as exc:
-        return _Outcome(Status.FAILED, str(exc))
+        return _SolveOutcome(Status.FAILED, str(exc))
     setup = _OmplSetup(problem)
     ss = setup.ss
     setup.set_goal(region.position, region.tolerance, region.configs)
@@ -465,7 +465,7 @@ def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0:
 
     status = ss.solve(ob.PlannerTerminationCondition(budget_spent))
     spent = polls[0] > max_polls or time.perf_counter() > deadline
-    out = _Outcome(Status.FAILED, "", iterations=min(polls[0], max_polls))
+    out = _SolveOutcome(Status.FAILED, "", iterations=min(polls[0], max_polls))
     mv = setup.motion_validator
     out.extra = {"ompl_seed": seed, "ompl_status": status.asString(), "motion_checks": mv.checked,
                  "motions_prechecked_out": mv.prechecked_out}
@@ -485,7 +485,7 @@ def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0:
     return out
 
 
-def _take_solution(setup: _OmplSetup, options: OmplOptions, out: _Outcome) -> None:
+def _take_solution(setup: _OmplSetup, options: OmplOptions, out: _SolveOutcome) -> None:
     """Read, optionally simplify and re-check OMPL's solution into ``out``."""
     problem = setup.problem
     raw = setup.configs(setup.ss.getSolutionPath())

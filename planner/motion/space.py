@@ -23,10 +23,6 @@ import numpy as np
 from planner.core.arm import Arm, wrap_angle
 from planner.core.metrics import Metric, distance, interpolate, joint_delta, normalise
 
-#: A joint whose limits span at least a full turn (minus this, radians) is a free joint.
-FULL_TURN_SLACK = 1e-12
-
-
 class JointSpace:
     """Configuration space of an arm's n revolute joints.
 

@@ -208,15 +208,6 @@ def test_save_plan_png(tmp_path: Path, room_motion: Problem, room_inspection: Pr
                                                            "problem.png"]
 
 
-def test_atomic_output_keeps_the_old_file_on_failure(tmp_path: Path) -> None:
-    out = tmp_path / "x.png"
-    out.write_bytes(b"old")
-    with pytest.raises(RuntimeError), viz.atomic_output(out) as tmp:
-        tmp.write_bytes(b"half")
-        raise RuntimeError("boom")
-    assert out.read_bytes() == b"old" and list(tmp_path.iterdir()) == [out]
-
-
 def test_save_animation_gif(tmp_path: Path, room_inspection: Problem) -> None:
     out = tmp_path / "motion.gif"
     n = viz.save_animation(room_inspection, SWEEP_PATH, out, fps=10, max_frames=12, dpi=40)
