@@ -23,6 +23,7 @@ import numpy as np
 from planner.core.arm import Arm, wrap_angle
 from planner.core.metrics import Metric, distance, interpolate, joint_delta, normalise
 
+
 class JointSpace:
     """Configuration space of an arm's n revolute joints.
 
