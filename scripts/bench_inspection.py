@@ -1,7 +1,10 @@
 """Benchmark the inspection planners (issues 5 and 6): success, time and cost over seeds.
 
-Every path is re-checked with the independent checker (``check_path``); success means the
-checker's coverage reaches the target. For ``viewpoint-tour`` the time to its first path at the
+Every run is one :func:`planner.app.pipeline.plan` call without post-processing: the path is
+re-checked with the independent checker and success is its verdict (``Outcome.success``: a
+valid path whose coverage reaches the target). ``agree`` says whether every planner status
+(solved or not) matched that verdict, ``cov agree`` whether every claimed coverage matched the
+checker's. For ``viewpoint-tour`` the time to its first path at the
 target coverage is reported beside its total time (it keeps improving for ``improve_rounds``).
 
 Usage::
@@ -23,7 +26,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from planner.app.experiments import Stats
 
 REPO = Path(__file__).resolve().parents[1]
 COURSE_MAPS = REPO.parent / "shared" / "course-maps"
@@ -45,39 +48,33 @@ ABLATION: dict[str, dict[str, Any]] = {
 
 
 def _run(job: tuple[str, str, dict[str, Any], int]) -> dict[str, Any]:
-    from planner.app.registry import run_planner
-    from planner.core.pathcheck import check_path
+    from planner.app.pipeline import plan
     from planner.files.problem_file import load_problem
 
     problem_path, kind, options, seed = job
     problem = load_problem(problem_path)
-    res = run_planner(problem, kind, options, seed)
-    rep = check_path(problem, res.path) if len(res.path) else None
-    target = options.get("coverage", problem.inspection.coverage)
-    needed = int(np.ceil(target * problem.n_points - 1e-9))
-    ok = rep is not None and rep.valid and len(rep.seen) >= needed
+    out = plan(problem, kind, options, seed, post=None)
+    res, rep = out.result, out.check
     first = res.extra.get("first_solution_s", res.time_s if res.solved else None)
     return {
         "problem": problem.name, "planner": kind, "options": options, "seed": seed,
-        "success": bool(ok), "valid": bool(rep is not None and rep.valid),
-        "coverage": None if rep is None else rep.coverage,
-        "claimed_coverage": res.coverage, "agrees": rep is not None and abs(rep.coverage - res.coverage) < 1e-12,
+        "success": out.success, "agrees": out.agrees, "valid": rep is not None and rep.valid,
+        "target_coverage": out.target, "coverage": None if rep is None else rep.coverage,
+        "claimed_coverage": res.coverage,
+        "coverage_agrees": rep is not None and abs(rep.coverage - res.coverage) < 1e-12,
         "time_s": res.time_s, "first_solution_s": first, "cost": None if rep is None else rep.cost,
         "raw_cost": res.extra.get("raw_cost"), "iterations": res.iterations,
     }
 
 
-def _median(values: list[float]) -> float:
-    return float(np.median(values)) if values else float("nan")
-
-
 def summarise(rows: list[dict[str, Any]], label: str) -> str:
     ok = [r for r in rows if r["success"]]
-    first = [r["first_solution_s"] for r in ok]
-    total = _median([r["time_s"] for r in rows])
-    return (f"{label:44s} {len(ok):3d}/{len(rows):<3d} {_median(first):8.2f} {total:8.2f}"
-            f" {_median([r['cost'] for r in ok]):8.0f} {_median([r['raw_cost'] for r in ok if r['raw_cost']]):8.0f}"
-            f" {max(first) if first else float('nan'):8.2f}  agree={all(r['agrees'] for r in rows)}")
+    first = Stats.of([r["first_solution_s"] for r in ok])
+    return (f"{label:44s} {len(ok):3d}/{len(rows):<3d} {first.median:8.2f}"
+            f" {Stats.of([r['time_s'] for r in rows]).median:8.2f}"
+            f" {Stats.of([r['cost'] for r in ok]).median:8.0f}"
+            f" {Stats.of([r['raw_cost'] for r in ok if r['raw_cost']]).median:8.0f} {first.max:8.2f}"
+            f"  agree={all(r['agrees'] for r in rows)} cov agree={all(r['coverage_agrees'] for r in rows)}")
 
 
 def main() -> None:

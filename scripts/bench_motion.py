@@ -1,11 +1,13 @@
 """Benchmark the motion planners: N seeds x settings x problems, every path re-checked.
 
 Settings: the default planner (rrt-connect) and the seed's RRT in three variants (E2 with goal
-bias 0.05 and 0.2, E1 with goal bias 0.05). Each run gets the same wall-clock limit; a run
-counts as a success only when it solved within the limit AND :func:`planner.core.pathcheck.check_path`
-finds its path valid and reaching the goal. Times are wall-clock planning times (``time_s``)
-plus the CPU time of the worker, so a loaded machine shows up as wall >> CPU; the load average
-is printed with the table. ``ratio`` is the median time over that of the seed's RRT (E2, goal
+bias 0.05 and 0.2, E1 with goal bias 0.05). Each run gets the same wall-clock limit and is one
+:func:`planner.app.pipeline.plan` call without post-processing: a run counts as a success when
+the independent checker accepts its path (valid and reaching the goal, ``Outcome.success``);
+runs whose planner status disagrees with the checker are flagged in the table. Times are
+wall-clock planning times (``time_s``) plus the CPU time of the worker for the run (planning
+and re-check), so a loaded machine shows up as wall >> CPU; the load average is printed with
+the table. ``ratio`` is the median time over that of the seed's RRT (E2, goal
 bias 0.05) on the same problem, measured in the same run.
 
 Usage::
@@ -20,7 +22,6 @@ import argparse
 import functools
 import json
 import os
-import statistics
 import sys
 import time
 from collections.abc import Iterable
@@ -28,8 +29,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from planner.app.registry import run_planner
-from planner.core.pathcheck import check_path
+from planner.app.experiments import Stats
+from planner.app.pipeline import plan
 from planner.core.problem import Problem
 from planner.files.problem_file import load_problem
 
@@ -60,18 +61,16 @@ def run_one(task: tuple[str, str, int, float]) -> dict[str, Any]:
     problem = _problem(path)
     kind, options = SETTINGS[label]
     cpu0 = time.process_time()
-    result = run_planner(problem, kind, {**options, "max_time_s": limit}, seed)
+    out = plan(problem, kind, {**options, "max_time_s": limit}, seed, post=None)
     cpu = time.process_time() - cpu0
-    record = {"problem": problem.name, "file": path, "setting": label, "seed": seed,
-              "status": result.status.value, "time_s": result.time_s, "cpu_s": cpu,
-              "iterations": result.iterations, "tree_size": result.tree_size,
-              "cost": None, "valid": None, "goal_reached": None}
-    if len(result.path):
-        report = check_path(problem, result.path)
-        record.update(cost=report.cost, valid=report.valid, goal_reached=report.goal_reached)
-    record["success"] = bool(result.solved and record["valid"] and record["goal_reached"]
-                             and result.time_s <= limit)
-    return record
+    result, report = out.result, out.check
+    return {"problem": problem.name, "file": path, "setting": label, "seed": seed,
+            "status": result.status.value, "time_s": result.time_s, "cpu_s": cpu,
+            "iterations": result.iterations, "tree_size": result.tree_size,
+            "cost": None if report is None else report.cost,
+            "valid": None if report is None else report.valid,
+            "goal_reached": None if report is None else report.goal_reached,
+            "success": out.success, "agrees": out.agrees}
 
 
 def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -82,19 +81,17 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for file, label in keys:
         rs = [r for r in records if r["file"] == file and r["setting"] == label]
         ok = [r for r in rs if r["success"]]
-        times = [r["time_s"] for r in ok]
-        costs = [r["cost"] for r in ok]
+        times = Stats.of([r["time_s"] for r in ok])
+        costs = Stats.of([r["cost"] for r in ok])
         rows.append({
             "problem": Path(file).name, "setting": label, "runs": len(rs), "success": len(ok),
             "invalid": sum(r["valid"] is False or r["goal_reached"] is False for r in rs),
+            "disagree": sum(not r["agrees"] for r in rs),
             "under_1s": sum(r["success"] and r["time_s"] < DEFAULT_TARGET_S for r in rs),
-            "median_s": statistics.median(times) if times else float("nan"),
-            "mean_s": statistics.fmean(times) if times else float("nan"),
-            "max_s": max(times) if times else float("nan"),
-            "median_cpu_s": statistics.median(r["cpu_s"] for r in ok) if ok else float("nan"),
-            "median_cost": statistics.median(costs) if costs else float("nan"),
-            "mean_cost": statistics.fmean(costs) if costs else float("nan"),
-            "median_iterations": statistics.median(r["iterations"] for r in rs),
+            "median_s": times.median, "mean_s": times.mean, "max_s": times.max,
+            "median_cpu_s": Stats.of([r["cpu_s"] for r in ok]).median,
+            "median_cost": costs.median, "mean_cost": costs.mean,
+            "median_iterations": Stats.of([r["iterations"] for r in rs]).median,
         })
     for row in rows:
         base = next((b for b in rows if b["problem"] == row["problem"] and b["setting"] == BASELINE), None)
@@ -110,7 +107,8 @@ def table(rows: Iterable[dict[str, Any]], limit: float) -> str:
     for r in rows:
         lines.append(
             f"| {r['problem']} | {r['setting']} | {r['success']}/{r['runs']}"
-            f"{' (' + str(r['invalid']) + ' INVALID)' if r['invalid'] else ''} | {r['under_1s']} | "
+            f"{' (' + str(r['invalid']) + ' INVALID)' if r['invalid'] else ''}"
+            f"{' (' + str(r['disagree']) + ' disagree)' if r['disagree'] else ''} | {r['under_1s']} | "
             f"{r['median_s']:.3f} | {r['mean_s']:.3f} | {r['max_s']:.2f} | {r['median_cpu_s']:.3f} | "
             f"{r['ratio']:.2f} | {r['median_cost']:.0f} | {r['mean_cost']:.0f} | {r['median_iterations']:.0f} |")
     return "\n".join(lines)

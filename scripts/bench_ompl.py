@@ -10,10 +10,11 @@ For each problem and seed, runs
 * ``ompl:RRTConnect`` — OMPL's RRT-Connect with its default range.
 
 Every planner uses the problem's validity and certified motion checks (``planner.motion.ompl_backend``
-wraps them for OMPL) and gets the same seed through ``planner.app.registry.run_planner``. Runs are
-sequential, so timings are not disturbed by each other. Every path is re-checked with
-``check_path``; a run counts as a success only if it is solved, valid and reaches the goal
-within the time limit. The table gives the success rate, the median and mean planning time
+wraps them for OMPL) and gets the same seed; every run is one :func:`planner.app.pipeline.plan`
+call without post-processing. Runs are sequential, so timings are not disturbed by each other.
+Every path is re-checked with the independent checker; a run counts as a success when the
+checker accepts it (valid and reaching the goal, ``Outcome.success``), and its cost is the
+checker's. The table gives the success rate, the median and mean planning time
 over all runs (an unsuccessful run counts with the time it took, at most the limit), the
 median time relative to our RRT in the same run, and the median joints-metric cost of the
 successful runs.
@@ -25,14 +26,13 @@ Usage: ``python scripts/bench_ompl.py [--problem FILE ...] [--seeds 50] [--time-
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planner.app.registry import run_planner
-from planner.core.pathcheck import check_path
+from planner.app.experiments import Stats
+from planner.app.pipeline import plan
 from planner.core.problem import Problem
 from planner.files.atomic import write_json_atomic
 from planner.files.problem_file import load_problem
@@ -70,14 +70,12 @@ def run(problem: Problem, setting: Setting, seed: int, time_limit: float) -> dic
     options = dict(setting.options, max_time_s=time_limit)
     if setting.kind.startswith("ompl:"):
         options["record_tree"] = False
-    result = run_planner(problem, setting.kind, options, seed)
-    ok = False
-    if result.solved:
-        report = check_path(problem, result.path)
-        ok = report.valid and bool(report.goal_reached) and result.time_s <= time_limit
+    out = plan(problem, setting.kind, options, seed, post=None)
+    result = out.result
     return {"problem": problem.name, "setting": setting.label, "seed": seed,
-            "status": result.status.value, "success": ok, "time_s": result.time_s,
-            "cost": result.cost if ok else None, "iterations": result.iterations}
+            "status": result.status.value, "success": out.success, "agrees": out.agrees,
+            "time_s": result.time_s, "cost": out.check.cost if out.success else None,
+            "iterations": result.iterations}
 
 
 def summary_rows(records: list[dict[str, Any]], labels: list[str]) -> list[list[str]]:
@@ -86,15 +84,16 @@ def summary_rows(records: list[dict[str, Any]], labels: list[str]) -> list[list[
     problems = list(dict.fromkeys(r["problem"] for r in records))
     for name in problems:
         mine = [r for r in records if r["problem"] == name]
-        base = statistics.median(r["time_s"] for r in mine if r["setting"] == BASELINE)
+        base = Stats.of([r["time_s"] for r in mine if r["setting"] == BASELINE]).median
         for label in labels:
             runs = [r for r in mine if r["setting"] == label]
-            times = [r["time_s"] for r in runs]
-            costs = [r["cost"] for r in runs if r["success"]]
-            med = statistics.median(times)
-            rows.append([name, label, f"{sum(r['success'] for r in runs)}/{len(runs)}",
-                         f"{med:.3f}", f"{statistics.fmean(times):.3f}", f"{med / base:.2f}",
-                         f"{statistics.median(costs):.0f}" if costs else "-"])
+            times = Stats.of([r["time_s"] for r in runs])
+            costs = Stats.of([r["cost"] for r in runs if r["success"]])
+            disagree = sum(not r["agrees"] for r in runs)
+            rows.append([name, label, f"{sum(r['success'] for r in runs)}/{len(runs)}"
+                         + (f" ({disagree} disagree)" if disagree else ""),
+                         f"{times.median:.3f}", f"{times.mean:.3f}", f"{times.median / base:.2f}",
+                         f"{costs.median:.0f}" if costs.n else "-"])
     return rows
 
 

@@ -3,7 +3,11 @@
 Motion part: seed-style RRT paths (E2, goal bias 0.05) on each motion problem; every method
 smooths the same paths in the same run. Inspection part: long full-coverage paths (a random-order
 tour of viewpoints joined by RRT-Connect, or ``rrt-inspect`` paths) smoothed by the coverage-keeping
-methods. Every output is re-checked with :func:`planner.core.pathcheck.check_path`.
+methods. The input paths come from :func:`planner.app.pipeline.plan` without post-processing
+(the tour through its ``planner_fn``) and are kept only when the independent checker accepts
+them (``Outcome.success``); every method then smooths those same raw paths by calling
+:func:`planner.post.smoothing.smooth` directly, and every output is re-checked with
+:func:`planner.core.pathcheck.check_path`.
 
 Run from the repository root::
 
@@ -28,9 +32,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # IPOPT's OpenMP threads only con
 
 import numpy as np
 
-from planner.app.registry import run_planner
+from planner.app.pipeline import Outcome, plan
+from planner.core.metrics import path_cost
 from planner.core.pathcheck import check_path
 from planner.core.problem import Goal, Problem
+from planner.core.result import PlanResult, Status
 from planner.files.problem_file import load_problem
 from planner.inspection.viewpoint import solve_viewpoint
 from planner.motion.connect import ConnectOptions, plan_connect
@@ -46,16 +52,17 @@ SEED_RRT = {"extend": "e2", "goal_bias": 0.05}
 
 
 # ---------------------------------------------------------------------- input paths
-def rrt_paths(problem: Problem, count: int, first_seed: int, time_limit: float) -> list[tuple[int, np.ndarray]]:
-    """``count`` solved seed-style RRT paths (seeds from ``first_seed`` on; unsolved seeds skipped)."""
+def rrt_paths(problem: Problem, count: int, first_seed: int, time_limit: float) -> list[Outcome]:
+    """``count`` accepted seed-style RRT runs (seeds from ``first_seed`` on; rejected seeds skipped)."""
     out = []
     seed = first_seed
     while len(out) < count:
-        result = run_planner(problem, "rrt", {**SEED_RRT, "max_time_s": time_limit}, seed)
-        if result.solved:
-            out.append((seed, result.path))
+        run = plan(problem, "rrt", {**SEED_RRT, "max_time_s": time_limit}, seed, post=None)
+        if run.success:
+            out.append(run)
         else:
-            print(f"  rrt seed {seed}: {result.status.value}, skipped", file=sys.stderr)
+            print(f"  rrt seed {seed}: {run.result.status.value}, not accepted by the checker, skipped",
+                  file=sys.stderr)
         seed += 1
     return out
 
@@ -86,19 +93,34 @@ def tour_path(problem: Problem, rng: np.random.Generator, time_limit: float) -> 
     return np.concatenate(pieces)
 
 
+def tour_planner(problem: Problem, kind: str, options: dict, seed: int) -> PlanResult:
+    """:func:`tour_path` as a ``planner_fn`` of :func:`planner.app.pipeline.plan` (``max_time_s``: per leg)."""
+    t0 = time.perf_counter()
+    path = tour_path(problem, np.random.default_rng(seed), options["max_time_s"])
+    time_s = time.perf_counter() - t0
+    if path is None:
+        return PlanResult(path=np.empty((0, problem.arm.n_joints)), status=Status.FAILED, cost=float("inf"),
+                          iterations=0, time_s=time_s, tree_size=0, reason="a point got no viewpoint or leg",
+                          coverage=0.0, planner=kind)
+    first = problem.visibility.first_seen(path)
+    return PlanResult(path=path, status=Status.SOLVED, cost=path_cost(problem.arm, path), iterations=0,
+                      time_s=time_s, tree_size=0, reason="tour of every point", coverage=float((first >= 0).mean()),
+                      seen=tuple(int(i) for i in np.nonzero(first >= 0)[0]), planner=kind)
+
+
 def inspection_paths(problem: Problem, count: int, first_seed: int, source: str,
-                     time_limit: float) -> list[tuple[int, np.ndarray]]:
+                     time_limit: float) -> list[Outcome]:
+    """``count`` accepted full-coverage runs of ``source`` (seeds from ``first_seed`` on)."""
     out = []
     seed = first_seed
+    options = {"max_time_s": time_limit, "coverage": 1.0}
     while len(out) < count:
         if source == "tour":
-            path = tour_path(problem, np.random.default_rng(seed), time_limit)
+            run = plan(problem, source, options, seed, post=None, planner_fn=tour_planner)
         else:
-            result = run_planner(problem, source, {"max_time_s": time_limit, "coverage": 1.0}, seed)
-            path = result.path if result.solved else None
-        report = check_path(problem, path) if path is not None and len(path) else None
-        if report is not None and report.valid and report.coverage == 1.0:
-            out.append((seed, path))
+            run = plan(problem, source, options, seed, post=None)
+        if run.success:
+            out.append(run)
         else:
             print(f"  {source} seed {seed}: no full-coverage path, skipped", file=sys.stderr)
         seed += 1
@@ -106,11 +128,13 @@ def inspection_paths(problem: Problem, count: int, first_seed: int, source: str,
 
 
 # ---------------------------------------------------------------------- measuring
-def run_method(problem: Problem, path: np.ndarray, method: SmoothMethod, seed: int) -> dict:
+def run_method(problem: Problem, raw: Outcome, method: SmoothMethod) -> dict:
+    """Smooth the raw path of ``raw`` by ``method`` (seeded by its seed) and re-check the output."""
+    seed, before = raw.seed, raw.check
     t0, c0 = time.perf_counter(), time.process_time()
-    out, report = smooth(problem, path, SmoothOptions(method=method), np.random.default_rng(seed))
+    out, report = smooth(problem, raw.result.path, SmoothOptions(method=method), np.random.default_rng(seed))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    before, after = check_path(problem, path), check_path(problem, out)
+    after = check_path(problem, out)
     return {
         "problem": problem.name, "seed": seed, "method": method.value,
         "cost_before": before.cost, "cost_after": after.cost,
@@ -184,10 +208,10 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 inputs = rrt_paths(problem, args.paths, args.first_seed, args.plan_time)
             print(f"{problem.name}: {len(inputs)} input paths in {time.perf_counter() - t0:.1f} s, "
-                  f"mean cost {np.mean([check_path(problem, p).cost for _, p in inputs]):.1f}", file=sys.stderr)
-            for seed, path in inputs:
+                  f"mean cost {np.mean([run.check.cost for run in inputs]):.1f}", file=sys.stderr)
+            for run in inputs:
                 for m in methods:
-                    row = run_method(problem, path, m, seed)
+                    row = run_method(problem, run, m)
                     rows_by_part[inspect].append(row)
                     if sink:
                         sink.write(json.dumps(row) + "\n")

@@ -3,24 +3,26 @@
 Usage: ``python scripts/bench_viz.py [--problem problems/room_inspection.json] [--repeats 3]
 [--frames 60] [--seed 0]``
 
-The path comes from the registry's default planner (or, for an inspection problem, a fixed
-sweep through the start and a few configurations). The GIF writer (cached background +
-blitting, one shared palette) is compared with the baseline of matplotlib's own
-``PillowWriter`` redrawing the whole figure every frame, on the same frames in the same run.
-Prints medians over the repeats, frames per second, file sizes and the speed-up ratio.
+The path comes from the default planner through :func:`planner.app.pipeline.plan` without
+post-processing (or, for a problem without a goal, a fixed sweep through the start and a few
+configurations). The GIF writer (cached background + blitting, one shared palette) is compared
+with the baseline of matplotlib's own ``PillowWriter`` redrawing the whole figure every frame,
+on the same frames in the same run. Prints medians over the repeats (each after one warm-up
+run), frames per second, file sizes and the speed-up ratio.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
+import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from benchlib import median_time
 
 from planner.app import viz
+from planner.app.pipeline import plan
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.files.problem_file import load_problem
@@ -31,12 +33,13 @@ SWEEP = np.array([[0.78, -0.78, 0.0, 0.0], [1.2, -0.5, 0.3, 0.2], [1.0, 0.2, 0.6
                   [0.3, 0.15, 1.0, 1.1], [0.2, 0.4, 1.0, 1.5]])
 
 
-def plan(problem: Problem, seed: int) -> PlanResult:
+def result_to_draw(problem: Problem, seed: int) -> PlanResult:
     """A result to draw: a planned path, or the fixed sweep for problems without a goal."""
     if problem.goal is not None:
-        from planner.app.registry import run_planner
-
-        return run_planner(problem, options={"max_time_s": 30.0}, seed=seed)
+        out = plan(problem, options={"max_time_s": 30.0}, seed=seed, post=None)
+        if not out.success:
+            print(f"note: the checker does not accept the planned path ({out.result.reason})", file=sys.stderr)
+        return out.result
     path = SWEEP if problem.arm.n_joints == SWEEP.shape[1] else np.array([problem.start])
     return PlanResult(path=path, status=Status.SOLVED, cost=float("nan"), iterations=0,
                       time_s=0.0, tree_size=0, reason="fixed sweep", planner="sweep")
@@ -55,16 +58,6 @@ def baseline_gif(problem: Problem, path: np.ndarray, out: Path, frames: int) -> 
             writer.grab_frame()
 
 
-def timed(fn, repeats: int) -> float:
-    """Median wall time of ``fn()`` over ``repeats`` calls (seconds)."""
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--problem", default=str(REPO / "problems" / "room_inspection.json"))
@@ -73,15 +66,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="planner seed")
     args = parser.parse_args()
     problem = load_problem(args.problem)
-    result = plan(problem, args.seed)
+    result = result_to_draw(problem, args.seed)
     path = np.asarray(result.path)
     with tempfile.TemporaryDirectory() as tmp:
         png, gif, base = Path(tmp, "plan.png"), Path(tmp, "ours.gif"), Path(tmp, "base.gif")
-        viz.save_animation(problem, path, gif, max_frames=args.frames)  # warm-up: imports, fonts
-        t_png = timed(lambda: viz.save_plan_png(problem, result, png), args.repeats)
-        t_gif = timed(lambda: viz.save_animation(problem, path, gif, max_frames=args.frames),
-                      args.repeats)
-        t_base = timed(lambda: baseline_gif(problem, path, base, args.frames), args.repeats)
+        t_png = median_time(lambda: viz.save_plan_png(problem, result, png), args.repeats)
+        t_gif = median_time(lambda: viz.save_animation(problem, path, gif, max_frames=args.frames),
+                            args.repeats)
+        t_base = median_time(lambda: baseline_gif(problem, path, base, args.frames), args.repeats)
         n = len(viz.motion_frames(problem, path, viz.GIF_SPACING * viz.world_diagonal(problem),
                                     args.frames))
         print(f"problem {problem.name}, {len(path)} waypoints, {n} frames, median of {args.repeats}")

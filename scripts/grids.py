@@ -2,8 +2,8 @@
 
 Usage::
 
-    python scripts/experiments.py motion     [--seeds 100] [--workers W] [--out results/motion]
-    python scripts/experiments.py inspection [--seeds 50]  [--workers W] [--out results/inspection]
+    python scripts/grids.py motion     [--seeds 100] [--workers W] [--out results/motion]
+    python scripts/grids.py inspection [--seeds 50]  [--workers W] [--out results/inspection]
 
 ``motion`` (issue 3): the bundled room problem and the course ``map_mp.json`` with the default
 planner (rrt-connect) and the seed's RRT, extension E1/E2 x goal bias 0.05/0.2, 10 s each.
@@ -25,8 +25,6 @@ from planner.app.registry import PlannerKind
 REPO = Path(__file__).resolve().parents[1]
 #: Where the course map files usually live (next to the repository, never inside it).
 DEFAULT_COURSE_MAPS = REPO.parent / "shared" / "course-maps"
-#: Inspection planners of the registry, by name (those not registered yet are skipped).
-INSPECTION_PLANNERS = ("rrt-inspect", "viewpoint-tour")
 
 GRIDS = {
     "motion": {
@@ -71,13 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     bench = ["bench", *problems, *grid["args"], "--seeds", str(args.seeds or grid["seeds"]),
              "--out", args.out or str(REPO / "out" / args.grid)]
     if args.grid == "inspection":
-        known = {k.value for k in PlannerKind}
-        kinds = [k for k in INSPECTION_PLANNERS if k in known]
-        if not kinds:
-            print("no inspection planner is registered yet", file=sys.stderr)
-            return 2
-        for kind in kinds:
-            bench += ["--planner", kind]
+        for kind in PlannerKind:
+            if kind.is_inspection:
+                bench += ["--planner", kind.value]
     if args.workers is not None:
         bench += ["--workers", str(args.workers)]
     return planner_main(bench + extra)
