@@ -5,7 +5,7 @@ Reading and writing problem files is :mod:`planner.files.problem_file`'s job.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -70,6 +70,26 @@ class Problem:
         """Visibility of this problem's inspection points (none when it has no points)."""
         pts = self.inspection.points if self.inspection is not None else np.zeros((0, 2))
         return Visibility(self.arm, self.world, pts)
+
+    def with_endpoints(self, start: np.ndarray, goal: Goal | None) -> Problem:
+        """A motion problem from ``start`` to ``goal`` on this problem's arm and world.
+
+        The copy has no inspection points and shares this problem's state validity and motion
+        checkers (built here first if they were not yet): they depend only on the arm, the world
+        and the motion options, which the copy keeps.
+
+        Parameters
+        ----------
+        start
+            Start configuration ``(n,)`` (radians).
+        goal
+            The goal of the copy (``None``: none).
+        """
+        sub = replace(self, start=start, goal=goal, inspection=None)
+        # what ``cached_property`` would store on first use: the same objects, already built
+        sub.__dict__["validity"] = self.validity
+        sub.__dict__["motion"] = self.motion
+        return sub
 
     @property
     def n_points(self) -> int:

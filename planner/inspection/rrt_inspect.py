@@ -1,9 +1,9 @@
 """Inspection RRT: a tree whose vertices carry the set of points seen on the way from the root.
 
 Each vertex holds a configuration and ``I(v)``, the inspection points seen from some vertex
-on the tree path root -> v (a Python-int bitset). A new vertex ``x`` hanging from ``p`` gets
-``I(x) = I(p) | seen(x)``. The *best* vertex has the most points, then the lowest cost-to-come
-(joints metric); the run returns the tree path to it.
+on the tree path root -> v (see :mod:`planner.inspection.inspection_tree`). A new vertex ``x``
+hanging from ``p`` gets ``I(x) = I(p) | seen(x)``. The *best* vertex has the most points, then
+the lowest cost-to-come (joints metric); the run returns the tree path to it.
 
 Sampling. With probability ``p`` (the goal bias) an inspection point is chosen by a
 :class:`TargetHeuristic` among those the best vertex has not seen, and the viewpoint solver
@@ -27,7 +27,6 @@ The seed's competition improvements, each an option:
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -35,19 +34,21 @@ from enum import Enum
 
 import numpy as np
 
-from planner.core.metrics import Metric, path_cost
+from planner.core.metrics import Metric
 from planner.core.problem import Problem
-from planner.core.result import PlanResult, Status, Tree
-from planner.core.visibility import Visibility
+from planner.core.result import PlanResult, Status
+from planner.inspection.coverage import points_needed
+from planner.inspection.inspection_tree import InspectionTree, Rewire, bits_of
 from planner.inspection.viewpoint import ViewpointOptions, get_solver
 from planner.motion.connect import connect_chain
 from planner.motion.rrt import DEFAULT_STEP, Extension
-from planner.motion.run import check_budgets, check_step, options_dict
+from planner.motion.run import build_result, check_budgets, check_step, failed_result
 from planner.motion.space_information import SpaceInformation
-from planner.motion.tree import SearchTree
 
 log = logging.getLogger(__name__)
 
+#: Name of this planner in results and path files.
+PLANNER_NAME = "rrt-inspect"
 #: A point aimed at this many times without success (no viewpoint found, or the tree could not
 #: reach it) is not targeted again until the next round or reset.
 MAX_TARGET_FAILURES = 3
@@ -62,18 +63,6 @@ class TargetHeuristic(str, Enum):
     RANDOM_UNSEEN = "random-unseen"
     #: The unseen point nearest to the best vertex's end effector (the seed found it best).
     NEAREST_UNSEEN = "nearest-unseen"
-
-
-class Rewire(str, Enum):
-    """Rewiring of the ``ceil(log n)`` nearest vertices after each addition."""
-
-    #: No rewiring.
-    NONE = "none"
-    #: Re-parent a neighbour when the path through the new vertex is strictly shorter and sees
-    #: at least as many points.
-    V1 = "v1"
-    #: As V1, and also re-parent a leaf whose path through the new vertex sees strictly more.
-    V2 = "v2"
 
 
 @dataclass(frozen=True)
@@ -192,124 +181,6 @@ class GoalBias:
         return self.value
 
 
-def bits_of(seen_row: np.ndarray) -> int:
-    """Bitset (Python int, bit i = point i) of a boolean row ``(P,)``."""
-    return int.from_bytes(np.packbits(seen_row, bitorder="little").tobytes(), "little")
-
-
-def indices_of(bits: int) -> list[int]:
-    """Point indices of a bitset, ascending."""
-    out, i = [], 0
-    while bits:
-        if bits & 1:
-            out.append(i)
-        bits >>= 1
-        i += 1
-    return out
-
-
-class _InspectionTree:
-    """A :class:`SearchTree` plus per-vertex seen sets, counts and costs-to-come."""
-
-    def __init__(self, si: SpaceInformation, metric: Metric, root: np.ndarray, root_bits: int) -> None:
-        self.si = si
-        self.tree = SearchTree(si.space, metric)
-        self.tree.add(root, -1)
-        self.bits = [root_bits]
-        self.count = [root_bits.bit_count()]
-        self.cost = [0.0]
-        self.children: list[list[int]] = [[]]
-        self.best = 0
-
-    def __len__(self) -> int:
-        return len(self.tree)
-
-    def _better(self, v: int, w: int) -> bool:
-        return self.count[v] > self.count[w] or (self.count[v] == self.count[w] and self.cost[v] < self.cost[w])
-
-    def add_chain(self, qs: np.ndarray, parent: int, seen_bits: list[int]) -> list[int]:
-        """Add a chain of vertices hanging from ``parent``; returns their indices."""
-        idx = self.tree.add_chain(qs, parent)
-        pts = self.tree.space.arm.joint_positions(np.vstack((self.tree.configs[parent][None], qs)))
-        steps = np.sqrt(((pts[1:, 1:] - pts[:-1, 1:]) ** 2).sum(axis=-1)).sum(axis=-1)
-        prev = parent
-        for k, v in enumerate(idx.tolist()):
-            b = self.bits[prev] | seen_bits[k]
-            self.bits.append(b)
-            self.count.append(b.bit_count())
-            self.cost.append(self.cost[prev] + float(steps[k]))
-            self.children.append([])
-            self.children[prev].append(v)
-            if self._better(v, self.best):
-                self.best = v
-            prev = v
-        return idx.tolist()
-
-    def rewire(self, v: int, variant: Rewire, seen_of: dict[int, int]) -> int:
-        """Re-parent the ``ceil(log n)`` nearest vertices through ``v`` where ``variant`` allows.
-
-        ``seen_of`` maps a vertex to the points seen from its own configuration. Returns the
-        number of vertices re-parented.
-        """
-        n = len(self.tree)
-        k = max(1, math.ceil(math.log(n))) if n > 1 else 0
-        if k == 0:
-            return 0
-        q = self.tree.configs[v]
-        d = self.tree.distances_to_all(v)
-        d[v] = math.inf
-        d[self.tree.parents[v]] = math.inf
-        near = np.argsort(d)[:k]
-        near = near[np.isfinite(d[near])]
-        if not len(near):
-            return 0
-        ok = self.si.motions_valid(np.repeat(q[None], len(near), axis=0), self.tree.configs[near])
-        moved = 0
-        for u, good in zip(near.tolist(), ok.tolist()):
-            if not good or self._is_ancestor(u, v):
-                continue
-            new_cost = self.cost[v] + float(d[u])
-            new_bits = self.bits[v] | seen_of[u]
-            new_count = new_bits.bit_count()
-            shorter = new_cost < self.cost[u] and new_count >= self.count[u]
-            leaf_more = variant is Rewire.V2 and not self.children[u] and new_count > self.count[u]
-            if shorter or leaf_more:
-                old = int(self.tree.parents[u])
-                self.children[old].remove(u)
-                self.children[v].append(u)
-                self.tree.set_parent(u, v)
-                self._refresh(u, new_cost, new_bits, seen_of)
-                moved += 1
-        return moved
-
-    def _is_ancestor(self, u: int, v: int) -> bool:
-        """Whether ``u`` lies on the tree path root -> ``v``."""
-        i = v
-        while i >= 0:
-            if i == u:
-                return True
-            i = int(self.tree.parents[i])
-        return False
-
-    def _refresh(self, u: int, cost: float, bits: int, seen_of: dict[int, int]) -> None:
-        """Set ``u``'s cost and set and propagate them to its subtree."""
-        delta = cost - self.cost[u]
-        stack = [(u, bits)]
-        first = True
-        while stack:
-            w, b = stack.pop()
-            self.bits[w] = b
-            self.count[w] = b.bit_count()
-            self.cost[w] = cost if first else self.cost[w] + delta
-            first = False
-            for c in self.children[w]:
-                stack.append((c, b | seen_of[c]))
-        self.best = max(range(len(self.tree)), key=lambda i: (self.count[i], -self.cost[i]))
-
-    def path_to(self, v: int) -> np.ndarray:
-        return self.tree.path_to(v)
-
-
 def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
                     rng: np.random.Generator | None = None) -> PlanResult:
     """Plan an inspection path with the inspection RRT.
@@ -327,130 +198,217 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
     -------
     PlanResult
         ``SOLVED`` when the target coverage was reached; otherwise ``TIMEOUT`` with the best
-        path found. ``coverage``/``seen`` describe the returned path; ``extra["new_seen"]`` lists
-        the points first seen at each waypoint.
+        path found, or ``FAILED`` without a path when the problem has no inspection points.
+        ``coverage``/``seen`` describe the returned path; ``extra["new_seen"]`` lists the points
+        first seen at each waypoint.
     """
     options = options or InspectionOptions()
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
     if problem.n_points == 0:
-        raise ValueError("the problem has no inspection points")
-    si = SpaceInformation(problem, rng)
-    vis = problem.visibility
-    points = vis.points
-    n_pts = vis.n_points
-    target_frac = options.coverage if options.coverage is not None else problem.inspection.coverage
-    needed = math.ceil(target_frac * n_pts - 1e-9)
-    solver = get_solver(problem.arm, problem.world, options.viewpoint or PLANNING_VIEWPOINT)
-    deadline = t0 + options.max_time_s
-
-    seen_start = bits_of(vis.seen(si.start))
-    prefix = [si.start[None].copy()]  # paths of finished rounds (each starts at its root)
-    root, root_bits = si.start.copy(), seen_start
-    tree = _InspectionTree(si, options.metric, root, root_bits)
-    seen_of: dict[int, int] = {0: seen_start}
-    failures = np.zeros(n_pts, dtype=int)
-    pending: dict[int, np.ndarray] = {}  # viewpoints the tree approached but did not reach
-    bias = GoalBias(options)
-    iterations, rounds, resets, solves, solve_fail = 0, 1, 0, 0, 0
-    round_start_count = gained_count = tree.count[0]
-    round_iter = 0
-    last_gain_it = 0
-    status, reason = Status.TIMEOUT, ""
-
-    def best_total() -> int:
-        return tree.count[tree.best]
-
-    while True:
-        if best_total() >= needed:
-            status, reason = Status.SOLVED, f"reached {best_total()}/{n_pts} points"
-            break
-        if iterations >= options.max_iterations:
-            reason = f"iteration budget ({options.max_iterations}) used up"
-            break
-        now = time.perf_counter()
-        if now >= deadline:
-            reason = f"time budget ({options.max_time_s:g} s) used up"
-            break
-        iterations += 1
-        round_iter += 1
-        best_v = tree.best
-        best_bits = tree.bits[best_v]
-        q_target = None
-        if rng.random() < bias.value:
-            target = _pick_target(options.target, rng, points, best_bits, failures,
-                                  problem.arm.end_effector(tree.tree.configs[best_v]))
-            if target is not None and target in pending:
-                q_target = pending.pop(target)  # the tree got closer last time: aim again
-            elif target is not None:
-                solves += 1
-                res = solver.solve(points[target], q_ref=tree.tree.configs[best_v], rng=rng)
-                if res.success:
-                    q_target = res.config
-                else:
-                    failures[target] += 1
-                    solve_fail += 1
-        if q_target is not None:
-            added = _extend_connect(si, tree, q_target, options.step, vis, seen_of)
-            if not added or not np.array_equal(tree.tree.configs[added[-1]], q_target):
-                failures[target] += 1
-                if added:
-                    pending[target] = q_target
-        else:
-            q_rand = si.sampler.uniform(1)[0]
-            added = _extend_once(si, tree, q_rand, options, vis, seen_of)
-        success = bool(added)
-        if added and options.rewire is not Rewire.NONE:
-            tree.rewire(added[-1], options.rewire, seen_of)
-        bias.update(success)
-        if best_total() > gained_count:
-            gained_count = best_total()
-            last_gain_it = iterations
-        if best_total() >= needed:
-            continue
-        # end of a round: restart the tree at the best vertex if it gained points
-        if options.round_iterations is not None and round_iter >= options.round_iterations:
-            round_iter = 0
-            if best_total() > round_start_count:
-                v = tree.best
-                prefix.append(tree.path_to(v)[1:])
-                root, root_bits = tree.tree.configs[v].copy(), tree.bits[v]
-                tree = _InspectionTree(si, options.metric, root, root_bits)
-                seen_of = {0: bits_of(vis.seen(root))}
-                round_start_count = tree.count[0]
-                rounds += 1
-                failures[:] = 0
-                pending.clear()
-                continue
-        if (options.stall_reset_iterations is not None
-                and iterations - last_gain_it >= options.stall_reset_iterations):
-            tree = _InspectionTree(si, options.metric, root, root_bits)
-            seen_of = {0: bits_of(vis.seen(root))}
-            resets += 1
-            failures[:] = 0
-            pending.clear()
-            last_gain_it = iterations
-            gained_count = tree.count[0]
-
-    path = np.vstack([*prefix, tree.path_to(tree.best)[1:]])
-    first = vis.first_seen(path)
-    coverage = float((first >= 0).mean())
-    new_seen = vis.new_seen(path)
-    seen = tuple(int(i) for i in np.nonzero(first >= 0)[0])
-    trees = (Tree(configs=tree.tree.configs.copy(), parents=tree.tree.parents.copy()),)
-    return PlanResult(
-        path=path, status=status, cost=path_cost(problem.arm, path, Metric.JOINTS),
-        iterations=iterations, time_s=time.perf_counter() - t0, tree_size=len(tree), reason=reason,
-        coverage=coverage, seen=seen, planner="rrt-inspect",
-        options=options_dict(_jsonable(options)), trees=trees,
-        extra={"new_seen": new_seen, "rounds": rounds, "resets": resets, "viewpoint_solves": solves,
-               "viewpoint_failures": solve_fail, "target_coverage": target_frac},
-    )
+        return failed_result(problem, PLANNER_NAME, _jsonable(options), "the problem has no inspection points", t0)
+    return _InspectionRun(problem, options, rng, t0).solve()
 
 
 def _jsonable(options: InspectionOptions) -> InspectionOptions:
     """The options without the nested viewpoint options (not JSON-ready)."""
     return replace(options, viewpoint=None)
+
+
+class _InspectionRun:
+    """State of one inspection-RRT run: the current round's tree, the finished rounds, the loop.
+
+    Parameters
+    ----------
+    problem
+        A problem with inspection points.
+    options
+        The run's options.
+    rng
+        The run's only source of randomness.
+    t0
+        ``time.perf_counter()`` at the start of the run (seconds).
+    """
+
+    def __init__(self, problem: Problem, options: InspectionOptions, rng: np.random.Generator,
+                 t0: float) -> None:
+        self.problem, self.options, self.rng, self.t0 = problem, options, rng, t0
+        self.si = SpaceInformation(problem, rng)
+        self.vis = problem.visibility
+        self.points = self.vis.points
+        self.target_frac, self.needed = points_needed(problem, options.coverage)
+        self.solver = get_solver(problem.arm, problem.world, options.viewpoint or PLANNING_VIEWPOINT)
+        self.deadline = t0 + options.max_time_s
+        #: Paths of the finished rounds (the first is the start; each next one starts at its root).
+        self.prefix = [self.si.start[None].copy()]
+        self.root, self.root_bits = self.si.start.copy(), bits_of(self.vis.seen(self.si.start))
+        #: Failed attempts per point since the round (or reset) began.
+        self.failures = np.zeros(self.vis.n_points, dtype=int)
+        #: Viewpoints the tree approached but did not reach, by point.
+        self.pending: dict[int, np.ndarray] = {}
+        self.tree, self.seen_of = self._restart_tree()
+        self.bias = GoalBias(options)
+        self.iterations, self.rounds, self.resets = 0, 1, 0
+        self.solves, self.solve_failures = 0, 0
+        self.round_start_count = self.gained_count = self.tree.count[0]
+        self.round_iter = 0
+        self.last_gain_it = 0
+
+    @property
+    def best_count(self) -> int:
+        """Points seen on the way to the current tree's best vertex (earlier rounds included)."""
+        return self.tree.count[self.tree.best]
+
+    def solve(self) -> PlanResult:
+        """Iterate until the target coverage is reached or a budget runs out."""
+        while True:
+            stop = self._stop()
+            if stop is not None:
+                return self.finish(*stop)
+            self.iterations += 1
+            self.round_iter += 1
+            self._record(self._iterate())
+            if self.best_count >= self.needed:
+                continue
+            if self._end_round():
+                continue
+            self._stall_reset()
+
+    def _stop(self) -> tuple[Status, str] | None:
+        """How the run ends before the next iteration, or ``None`` to go on."""
+        opts = self.options
+        if self.best_count >= self.needed:
+            return Status.SOLVED, f"reached {self.best_count}/{self.vis.n_points} points"
+        if self.iterations >= opts.max_iterations:
+            return Status.TIMEOUT, f"iteration budget ({opts.max_iterations}) used up"
+        if time.perf_counter() >= self.deadline:
+            return Status.TIMEOUT, f"time budget ({opts.max_time_s:g} s) used up"
+        return None
+
+    def _iterate(self) -> list[int]:
+        """One sample: a viewpoint of a target point (goal bias) or a uniform sample; returns the
+        vertices added."""
+        target, q_target = None, None
+        if self.rng.random() < self.bias.value:
+            target, q_target = self._viewpoint_target()
+        if q_target is not None:
+            return self._extend_toward_target(target, q_target)
+        q_rand = self.si.sampler.uniform(1)[0]
+        return self._extend_once(q_rand)
+
+    def _viewpoint_target(self) -> tuple[int | None, np.ndarray | None]:
+        """The target point and a configuration that sees it (``None`` when none was found)."""
+        best_v = self.tree.best
+        q_best = self.tree.tree.configs[best_v]
+        target = _pick_target(self.options.target, self.rng, self.points, self.tree.bits[best_v], self.failures,
+                              self.problem.arm.end_effector(q_best))
+        if target is None:
+            return None, None
+        if target in self.pending:
+            return target, self.pending.pop(target)  # the tree got closer last time: aim again
+        self.solves += 1
+        res = self.solver.solve(self.points[target], q_ref=q_best, rng=self.rng)
+        if res.success:
+            return target, res.config
+        self.failures[target] += 1
+        self.solve_failures += 1
+        return target, None
+
+    def _extend_toward_target(self, target: int, q_target: np.ndarray) -> list[int]:
+        """Greedy extension toward a viewpoint of ``target``; a miss counts as a failure, and a
+        partial approach is remembered to aim at again."""
+        added = self._extend_connect(q_target)
+        if not added or not np.array_equal(self.tree.tree.configs[added[-1]], q_target):
+            self.failures[target] += 1
+            if added:
+                self.pending[target] = q_target
+        return added
+
+    def _record(self, added: list[int]) -> None:
+        """After an extension: rewire, update the goal bias and the last gain."""
+        if added and self.options.rewire is not Rewire.NONE:
+            self.tree.rewire(added[-1], self.options.rewire, self.seen_of)
+        self.bias.update(bool(added))
+        if self.best_count > self.gained_count:
+            self.gained_count = self.best_count
+            self.last_gain_it = self.iterations
+
+    def _end_round(self) -> bool:
+        """At the end of a round, restart the tree at the best vertex if it gained points;
+        returns whether it did."""
+        if self.options.round_iterations is None or self.round_iter < self.options.round_iterations:
+            return False
+        self.round_iter = 0
+        if self.best_count <= self.round_start_count:
+            return False
+        v = self.tree.best
+        self.prefix.append(self.tree.path_to(v)[1:])
+        self.root, self.root_bits = self.tree.tree.configs[v].copy(), self.tree.bits[v]
+        self.tree, self.seen_of = self._restart_tree()
+        self.round_start_count = self.tree.count[0]
+        self.rounds += 1
+        return True
+
+    def _stall_reset(self) -> None:
+        """Restart the round's tree when no point was gained for ``stall_reset_iterations``."""
+        stall = self.options.stall_reset_iterations
+        if stall is None or self.iterations - self.last_gain_it < stall:
+            return
+        self.tree, self.seen_of = self._restart_tree()
+        self.resets += 1
+        self.last_gain_it = self.iterations
+        self.gained_count = self.tree.count[0]
+
+    def _restart_tree(self) -> tuple[InspectionTree, dict[int, int]]:
+        """A fresh tree at the round's root and its seen-from-here map; clears the per-round
+        target failures and pending viewpoints."""
+        self.failures[:] = 0
+        self.pending.clear()
+        tree = InspectionTree(self.si, self.options.metric, self.root, self.root_bits)
+        return tree, {0: bits_of(self.vis.seen(self.root))}
+
+    # ------------------------------------------------------------------ extensions
+    def _add(self, qs: np.ndarray, parent: int) -> list[int]:
+        """Add a chain of vertices hanging from ``parent``, with the points each one sees."""
+        bits = [bits_of(r) for r in self.vis.seen(qs)]
+        idx = self.tree.add_chain(qs, parent, bits)
+        for v, b in zip(idx, bits):
+            self.seen_of[v] = b
+        return idx
+
+    def _extend_once(self, q_rand: np.ndarray) -> list[int]:
+        """One E1/E2 extension toward a uniform sample; the new vertex index in a list, or ``[]``."""
+        si, tree = self.si, self.tree.tree
+        i_near, _ = tree.nearest(q_rand)
+        q_near = tree.configs[i_near]
+        q_new = q_rand if self.options.extend is Extension.E1 else si.space.steer(q_near, q_rand, self.options.step)
+        if not si.motions_valid(q_near[None], q_new[None])[0]:
+            return []
+        return self._add(q_new[None], i_near)
+
+    def _extend_connect(self, q_goal: np.ndarray) -> list[int]:
+        """Greedy steps from the nearest vertex toward ``q_goal``; the valid prefix is added."""
+        si, tree = self.si, self.tree.tree
+        i_near, _ = tree.nearest(q_goal)
+        q_near = tree.configs[i_near]
+        chain = connect_chain(si.space, q_near, q_goal, self.options.step)
+        ok = si.motions_valid(np.vstack((q_near[None], chain[:-1])), chain)
+        bad = np.flatnonzero(~ok)
+        keep = int(bad[0]) if len(bad) else len(chain)
+        if keep == 0:
+            return []
+        return self._add(chain[:keep], i_near)
+
+    # ------------------------------------------------------------------ result
+    def finish(self, status: Status, reason: str) -> PlanResult:
+        """The result: the finished rounds' paths plus the path to the best vertex."""
+        path = np.vstack([*self.prefix, self.tree.path_to(self.tree.best)[1:]])
+        return build_result(
+            self.problem, PLANNER_NAME, _jsonable(self.options), status=status, reason=reason,
+            started=self.t0, path=path, iterations=self.iterations, tree_size=len(self.tree),
+            trees=(self.tree.tree.to_tree(),), inspection=True,
+            extra={"rounds": self.rounds, "resets": self.resets, "viewpoint_solves": self.solves,
+                   "viewpoint_failures": self.solve_failures, "target_coverage": self.target_frac})
 
 
 def _pick_target(heuristic: TargetHeuristic, rng: np.random.Generator, points: np.ndarray, best_bits: int,
@@ -472,38 +430,3 @@ def _pick_target(heuristic: TargetHeuristic, rng: np.random.Generator, points: n
         d = ((points[cand] - best_ee) ** 2).sum(axis=1)
         return int(cand[int(np.argmin(d))])
     return int(cand[rng.integers(len(cand))])
-
-
-def _add(tree: _InspectionTree, qs: np.ndarray, parent: int, vis: Visibility,
-         seen_of: dict[int, int]) -> list[int]:
-    rows = vis.seen(qs)
-    bits = [bits_of(r) for r in rows]
-    idx = tree.add_chain(qs, parent, bits)
-    for v, b in zip(idx, bits):
-        seen_of[v] = b
-    return idx
-
-
-def _extend_once(si: SpaceInformation, tree: _InspectionTree, q_rand: np.ndarray, options: InspectionOptions,
-                 vis: Visibility, seen_of: dict[int, int]) -> list[int]:
-    """One E1/E2 extension toward a uniform sample; the new vertex index in a list, or ``[]``."""
-    i_near, _ = tree.tree.nearest(q_rand)
-    q_near = tree.tree.configs[i_near]
-    q_new = q_rand if options.extend is Extension.E1 else si.space.steer(q_near, q_rand, options.step)
-    if not si.motions_valid(q_near[None], q_new[None])[0]:
-        return []
-    return _add(tree, q_new[None], i_near, vis, seen_of)
-
-
-def _extend_connect(si: SpaceInformation, tree: _InspectionTree, q_goal: np.ndarray, step: float, vis: Visibility,
-                    seen_of: dict[int, int]) -> list[int]:
-    """Greedy steps from the nearest vertex toward ``q_goal``; the valid prefix is added."""
-    i_near, _ = tree.tree.nearest(q_goal)
-    q_near = tree.tree.configs[i_near]
-    chain = connect_chain(si.space, q_near, q_goal, step)
-    ok = si.motions_valid(np.vstack((q_near[None], chain[:-1])), chain)
-    bad = np.flatnonzero(~ok)
-    keep = int(bad[0]) if len(bad) else len(chain)
-    if keep == 0:
-        return []
-    return _add(tree, chain[:keep], i_near, vis, seen_of)

@@ -98,7 +98,7 @@ def estimate_viewable(problem: Problem, options: ViewableOptions | None = None,
     Parameters
     ----------
     problem
-        A problem with inspection points.
+        A problem with inspection points (``ValueError`` without).
     options
         Sample count and solver starts.
     rng
@@ -108,39 +108,62 @@ def estimate_viewable(problem: Problem, options: ViewableOptions | None = None,
         raise ValueError("the problem has no inspection points")
     options = options or ViewableOptions()
     rng = rng if rng is not None else np.random.default_rng()
-    arm, vis = problem.arm, problem.visibility
-    n_pts = vis.n_points
-    witnesses = np.full((n_pts, arm.n_joints), np.nan)
+    witnesses = _Witnesses(problem)
+    witnesses.record(np.asarray(problem.start, dtype=float)[None])
+    witnesses.sampling_pass(options.samples, rng)
+    by_sampling = int(witnesses.found.sum())
+    reasons = witnesses.ik_pass(options, rng) if options.ik_starts else {}
+    viewable = witnesses.found
+    return ViewableEstimate(viewable=viewable, witnesses=witnesses.configs, by_sampling=by_sampling,
+                            by_ik=int(viewable.sum()) - by_sampling, reasons=reasons)
 
-    def record(qs: np.ndarray) -> None:
-        seen = vis.seen(qs)
-        new = ~np.isfinite(witnesses[:, 0]) & seen.any(axis=0)
-        witnesses[new] = qs[seen[:, new].argmax(axis=0)]
 
-    record(np.asarray(problem.start, dtype=float)[None])
-    qs = JointSpace(arm).sampler(rng).uniform(options.samples)
-    qs = qs[problem.validity.is_valid(qs)] if len(qs) else qs
-    for s in range(0, len(qs), SAMPLE_CHUNK):
-        record(qs[s : s + SAMPLE_CHUNK])
-    by_sampling = int(np.isfinite(witnesses[:, 0]).sum())
+class _Witnesses:
+    """One witness configuration per inspection point, ``(P, n)`` (radians; NaN: none yet)."""
 
-    reasons: dict[int, str] = {}
-    missing = np.nonzero(~np.isfinite(witnesses[:, 0]))[0]
-    if options.ik_starts and len(missing):
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        self.vis = problem.visibility
+        self.configs = np.full((self.vis.n_points, problem.arm.n_joints), np.nan)
+
+    @property
+    def found(self) -> np.ndarray:
+        """Points ``(P,)`` that have a witness."""
+        return np.isfinite(self.configs[:, 0])
+
+    def record(self, qs: np.ndarray) -> None:
+        """Make configurations ``(k, n)`` the witnesses of the points they are the first to see."""
+        seen = self.vis.seen(qs)
+        new = ~self.found & seen.any(axis=0)
+        self.configs[new] = qs[seen[:, new].argmax(axis=0)]
+
+    def sampling_pass(self, samples: int, rng: np.random.Generator) -> None:
+        """Witnesses among ``samples`` uniform configurations (the valid ones)."""
+        qs = JointSpace(self.problem.arm).sampler(rng).uniform(samples)
+        qs = qs[self.problem.validity.is_valid(qs)] if len(qs) else qs
+        for s in range(0, len(qs), SAMPLE_CHUNK):
+            self.record(qs[s : s + SAMPLE_CHUNK])
+
+    def ik_pass(self, options: ViewableOptions, rng: np.random.Generator) -> dict[int, str]:
+        """Witnesses from the viewpoint solver for the points still without one; returns why the
+        points rejected outright cannot be seen."""
+        missing = np.nonzero(~self.found)[0]
+        if not len(missing):
+            return {}
+        # imported here: the sampling pass alone must not load CasADi
         from planner.inspection.viewpoint import ViewpointOptions, get_solver
 
-        solver = get_solver(arm, problem.world,
+        solver = get_solver(self.problem.arm, self.problem.world,
                             ViewpointOptions(max_starts=options.ik_starts, max_time_s=options.ik_time_s))
+        reasons: dict[int, str] = {}
         for i in missing:
-            if np.isfinite(witnesses[i, 0]):
+            if np.isfinite(self.configs[i, 0]):
                 continue  # seen by the witness of an earlier point
-            why = solver.unreachable_reason(vis.points[i])
+            why = solver.unreachable_reason(self.vis.points[i])
             if why is not None:
                 reasons[int(i)] = why
                 continue
-            res = solver.solve(vis.points[i], rng=rng)
+            res = solver.solve(self.vis.points[i], rng=rng)
             if res.success:
-                record(res.config[None])
-    viewable = np.isfinite(witnesses[:, 0])
-    return ViewableEstimate(viewable=viewable, witnesses=witnesses, by_sampling=by_sampling,
-                            by_ik=int(viewable.sum()) - by_sampling, reasons=reasons)
+                self.record(res.config[None])
+        return reasons

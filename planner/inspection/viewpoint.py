@@ -50,11 +50,14 @@ from planner.core.metrics import joint_delta, normalise
 from planner.core.problem import Problem
 from planner.core.symbolic import (
     NLPBuilder,
+    ParamLayout,
+    Point2,
     bounds_constraints,
     clear_of_each_other,
     clear_of_pieces,
     convex_pieces,
     forward_kinematics,
+    ipopt_options,
     joint_closeness,
     link_pairs,
     scaled_geometry,
@@ -86,8 +89,17 @@ TARGET_MARGIN_FRACTION = 0.5
 ACCEPTABLE_VIOLATION_FRACTION = 0.2
 #: Floor of that tolerance (units of the reach), for a zero clearance.
 MIN_VIOLATION_TOL = 1e-8
+#: Compiler flags of the JIT-compiled NLP functions (:attr:`ViewpointOptions.jit`).
+JIT_FLAGS = ("-O2",)
+#: Seed of the random starts of a solve given no generator.
+DEFAULT_START_SEED = 0
 #: Random configurations drawn per batch when sampling valid ones.
 SAMPLE_BATCH = 256
+#: Largest batch of random configurations when sampling many valid ones at once.
+MAX_SAMPLE_BATCH = 16 * SAMPLE_BATCH
+#: Viewing cost below which the gradient-descent baseline stops: ``J < 1`` is in range and
+#: inside the field of view.
+VISIBLE_COST = 1.0
 #: Samples drawn when looking for one random valid start before giving up.
 RANDOM_START_SAMPLES = 20 * SAMPLE_BATCH
 
@@ -272,7 +284,7 @@ def _cost_from(arm: Arm, ee: np.ndarray, heading: np.ndarray, target: np.ndarray
 
 @dataclass
 class _Nlp:
-    """A built NLP: solver, initial-guess function and bounds."""
+    """A built NLP: solver, initial-guess function, bounds and the named parameters."""
 
     solver: ca.Function
     init: ca.Function
@@ -280,6 +292,42 @@ class _Nlp:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
+    #: The parameter vector's layout: a solve packs its values by name.
+    params: ParamLayout
+
+
+@dataclass(frozen=True, eq=False)
+class _Query:
+    """The checked inputs of one solve."""
+
+    #: The point to see ``(2,)`` (workspace units).
+    target: np.ndarray
+    #: Reference configuration ``(n,)`` (radians), or ``None``.
+    q_ref: np.ndarray | None
+    #: Viewing margin (dimensionless, ``[0, 1)``).
+    margin: float
+
+
+class _NamedParamsBuilder(NLPBuilder):
+    """An :class:`NLPBuilder` whose parameters are declared by name in a :class:`ParamLayout`.
+
+    :meth:`parameter` declares in :attr:`layout`, and the NLP's ``p`` (also the parameter input
+    of the initial-guess function) is ``layout.vector()``, so a solve passes
+    ``layout.pack(name=value, ...)``.
+    """
+
+    def __init__(self, sym: type = ca.SX) -> None:
+        super().__init__(sym)
+        self.layout = ParamLayout(sym)
+
+    def parameter(self, name: str, n: int) -> ca.SX | ca.MX:
+        """A vector of ``n`` parameters named ``name`` (fixed per solve)."""
+        return self.layout.add(name, n)
+
+    @property
+    def p(self) -> ca.SX | ca.MX:
+        """All parameters, stacked in declaration order."""
+        return self.layout.vector()
 
 
 class ViewpointSolver:
@@ -344,16 +392,29 @@ class ViewpointSolver:
         return ca.Function("viewing_cost", [q, target], [J, ca.gradient(J, q)])
 
     def _build_nlp(self) -> _Nlp:
+        """The viewpoint NLP (see the module docstring), posed in units of the reach."""
         arm, o = self._arm_s, self.options
-        b = NLPBuilder(ca.SX if o.symbolics is Symbolics.SX else ca.MX)
-        n = arm.n_joints
-        q = b.primary("q", n, arm.lower, arm.upper)
+        b = _NamedParamsBuilder(ca.SX if o.symbolics is Symbolics.SX else ca.MX)
+        q = b.primary("q", arm.n_joints, arm.lower, arm.upper)
+        # the parameter vector's order: target, q_ref, margin, target_margin
         target_p = b.parameter("target", 2)
-        q_ref = b.parameter("q_ref", n)
+        q_ref = b.parameter("q_ref", arm.n_joints)
         margin = b.parameter("margin", 1)
         target_margin = b.parameter("target_margin", len(self.pieces))
         target = (target_p[0], target_p[1])
         pts, heading = forward_kinematics(arm, q)
+        objective = self._add_viewing(b, q, q_ref, margin, pts, heading, target)
+        self._add_clearances(b, pts, target, target_margin)
+        solver = self._nlpsol(b.nlp(objective))
+        init = b.init_function()
+        if o.symbolics is not Symbolics.SX:
+            init = init.expand()
+        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg, params=b.layout)
+
+    def _add_viewing(self, b: NLPBuilder, q: Any, q_ref: Any, margin: Any, pts: list[Point2], heading: Any,
+                     target: Point2) -> Any:
+        """The objective, with the viewing-cost constraint (constraint mode) and the standoff."""
+        arm, o = self._arm_s, self.options
         J = visibility_cost(arm, pts, heading, target)
         closeness = joint_closeness(arm, q, q_ref)
         if o.mode is ViewpointMode.CONSTRAINT:
@@ -364,7 +425,13 @@ class ViewpointSolver:
         stand = self.standoff / self.scale
         if stand > 0.0:
             b.constrain([standoff(pts, target, stand) / (stand * stand)], label="standoff")
+        return objective
 
+    def _add_clearances(self, b: NLPBuilder, pts: list[Point2], target: Point2, target_margin: Any) -> None:
+        """Bounds, links and sight segment clear of the obstacle pieces, links clear of each other
+        and, with self-occlusion, the sight segment clear of the links."""
+        arm = self._arm_s
+        n = arm.n_joints
         c = self.clearance / self.scale
         radii = np.concatenate(([0.0], np.cumsum(arm.links)))
         bounds_constraints(b, self._world_s, pts, c, arm.base, radii)
@@ -380,37 +447,30 @@ class ViewpointSolver:
             for j in range(n - 1):
                 clear_of_each_other(b, f"sight_link{j}", [pts[-1], target], [pts[j], pts[j + 1]], c)
 
-        opts: dict[str, Any] = {
-            "print_time": False,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": o.max_iter,
-            "ipopt.max_wall_time": o.max_time_s,
-            "ipopt.tol": o.tol,
-            "ipopt.acceptable_tol": o.acceptable_tol,
-            "ipopt.acceptable_iter": o.acceptable_iter,
-            "ipopt.acceptable_constr_viol_tol": max(ACCEPTABLE_VIOLATION_FRACTION * c, MIN_VIOLATION_TOL),
-            "ipopt.mu_strategy": o.mu_strategy,
-        }
-        if o.symbolics is Symbolics.MX_EXPAND:
-            opts["expand"] = True
+    def _ipopt_options(self) -> dict[str, Any]:
+        """The ``nlpsol`` options: silent IPOPT with the options' budgets and tolerances."""
+        o = self.options
+        violation_tol = max(ACCEPTABLE_VIOLATION_FRACTION * self.clearance / self.scale, MIN_VIOLATION_TOL)
+        return ipopt_options(max_iter=o.max_iter, max_wall_time_s=o.max_time_s, tol=o.tol,
+                             acceptable_tol=o.acceptable_tol, expand=o.symbolics is Symbolics.MX_EXPAND,
+                             extra=o.ipopt_options, acceptable_iter=o.acceptable_iter,
+                             acceptable_constr_viol_tol=violation_tol, mu_strategy=o.mu_strategy)
+
+    def _nlpsol(self, nlp: dict[str, Any]) -> ca.Function:
+        """IPOPT on ``nlp``, its functions compiled by CasADi's JIT when the options ask."""
+        opts = self._ipopt_options()
+        if not self.options.jit:
+            return ca.nlpsol("viewpoint", "ipopt", nlp, opts)
         jit_name = f"viewpoint_jit_{os.getpid()}_{id(self)}"
         jit_dir = os.path.join(tempfile.gettempdir(), "")
-        if o.jit:
-            opts.update({"jit": True, "compiler": "shell", "jit_name": jit_name, "jit_temp_suffix": False,
-                         "jit_options": {"flags": ["-O2"], "directory": jit_dir}})
-        for key, value in o.ipopt_options:
-            opts[f"ipopt.{key}"] = value
-        solver = ca.nlpsol("viewpoint", "ipopt", b.nlp(objective), opts)
-        if o.jit:
-            # CasADi 3.8 writes the generated source to the working directory but cleans it up
-            # (at exit) in the compiler's directory: move it there
-            with contextlib.suppress(OSError):
-                os.replace(f"{jit_name}.c", f"{jit_dir}{jit_name}.c")
-        init = b.init_function()
-        if o.symbolics is not Symbolics.SX:
-            init = init.expand()
-        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
+        opts.update({"jit": True, "compiler": "shell", "jit_name": jit_name, "jit_temp_suffix": False,
+                     "jit_options": {"flags": list(JIT_FLAGS), "directory": jit_dir}})
+        solver = ca.nlpsol("viewpoint", "ipopt", nlp, opts)
+        # CasADi 3.8 writes the generated source to the working directory but cleans it up
+        # (at exit) in the compiler's directory: move it there
+        with contextlib.suppress(OSError):
+            os.replace(f"{jit_name}.c", f"{jit_dir}{jit_name}.c")
+        return solver
 
     # ------------------------------------------------------------------ solving
     def unreachable_reason(self, target: np.ndarray) -> str | None:
@@ -441,7 +501,7 @@ class ViewpointSolver:
             reference.
         rng
             Source of the random starts (used only once the constructive ones failed);
-            ``None``: ``numpy.random.default_rng(0)``.
+            ``None``: ``numpy.random.default_rng(DEFAULT_START_SEED)``.
         margin
             Viewing margin of this solve (``J <= 1 - margin``); ``None``: the options' margin.
 
@@ -452,26 +512,35 @@ class ViewpointSolver:
             ``reason`` says why.
         """
         t0 = time.perf_counter()
-        o = self.options
+        query = self._query(target, q_ref, margin)
+        why = self.unreachable_reason(query.target)
+        if why is not None:
+            return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, 0, 0, "", why)
+        rng = rng if rng is not None else np.random.default_rng(DEFAULT_START_SEED)
+        return self._search(query, rng, t0)
+
+    def _query(self, target: np.ndarray, q_ref: np.ndarray | None, margin: float | None) -> _Query:
+        """The checked inputs of one solve (``ValueError`` for a bad target, reference or margin)."""
         target = np.asarray(target, dtype=float).reshape(2)
         if not np.isfinite(target).all():
             raise ValueError(f"target must be finite, got {target}")
         if q_ref is not None:
             q_ref = self.arm.check_config_shape(q_ref)[0]
-        margin = o.margin if margin is None else float(margin)
+        margin = self.options.margin if margin is None else float(margin)
         if not 0.0 <= margin < 1.0:
             raise ValueError(f"margin must be in [0, 1), got {margin}")
-        why = self.unreachable_reason(target)
-        if why is not None:
-            return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, 0, 0, "", why)
-        rng = rng if rng is not None else np.random.default_rng(0)
+        return _Query(target=target, q_ref=q_ref, margin=margin)
+
+    def _search(self, query: _Query, rng: np.random.Generator, t0: float) -> ViewpointResult:
+        """Try the starts in order until one gives a verified viewpoint or the budgets run out."""
+        o, target = self.options, query.target
         check = Visibility(self.arm, self.world, target[None, :])
         target_s = target / self.scale
         target_margins = self._target_margins(target_s)
         deadline = t0 + o.max_time_s
         iterations, status, used = 0, "", 0
         reason = f"no verified viewpoint from {o.max_starts} start(s)"
-        for start in self._starts(target, q_ref, rng, check):
+        for start in self._starts(target, query.q_ref, rng, check):
             if time.perf_counter() >= deadline:
                 reason = f"time budget of {o.max_time_s:g} s used up after {used} start(s)"
                 break
@@ -479,8 +548,8 @@ class ViewpointSolver:
             if self._nlp is None:
                 q, its = self._descend(start, target)
             else:
-                ref = q_ref if q_ref is not None else start
-                q, its, status = self._run_nlp(start, target_s, ref, margin, target_margins)
+                ref = query.q_ref if query.q_ref is not None else start
+                q, its, status = self._run_nlp(start, target_s, ref, query.margin, target_margins)
             iterations += its
             q = normalise(self.arm, q)
             if np.isfinite(q).all() and self.validity.is_valid(q) and check.seen(q)[0]:
@@ -496,8 +565,9 @@ class ViewpointSolver:
 
     def _run_nlp(self, start: np.ndarray, target_s: np.ndarray, q_ref: np.ndarray, margin: float,
                  target_margins: np.ndarray) -> tuple[np.ndarray, int, str]:
+        """One IPOPT solve from ``start``; returns the joint angles, iterations and status."""
         nlp = self._nlp
-        p = np.concatenate((target_s, q_ref, [margin], target_margins))
+        p = nlp.params.pack(target=target_s, q_ref=q_ref, margin=margin, target_margin=target_margins)
         args: dict[str, Any] = {"x0": nlp.init(start, p), "p": p, "lbx": nlp.lbx, "ubx": nlp.ubx,
                                 "lbg": nlp.lbg, "ubg": nlp.ubg}
         sol = nlp.solver(**args)
@@ -524,7 +594,7 @@ class ViewpointSolver:
         lo, hi = self.arm.lower, self.arm.upper
         for it in range(self.options.gd_iterations):
             J, grad = self._cost(q, target)
-            if float(J) < 1.0:
+            if float(J) < VISIBLE_COST:
                 return q, it
             q = np.clip(q - self.options.gd_step * np.asarray(grad).ravel(), lo, hi)
         return q, self.options.gd_iterations
@@ -590,7 +660,7 @@ class ViewpointSolver:
         hi = np.where(arm.limited, arm.upper, math.pi)
         found: list[np.ndarray] = [np.zeros((0, arm.n_joints))]
         have = drawn = 0
-        batch = max(SAMPLE_BATCH, min(count, 16 * SAMPLE_BATCH))
+        batch = max(SAMPLE_BATCH, min(count, MAX_SAMPLE_BATCH))
         while have < count and drawn < max_samples:
             cand = rng.uniform(lo, hi, size=(batch, arm.n_joints))
             drawn += batch

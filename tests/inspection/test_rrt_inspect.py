@@ -8,16 +8,14 @@ import numpy as np
 import pytest
 
 from planner.core.pathcheck import check_path
+from planner.core.result import Status
 from planner.files.problem_file import load_problem
+from planner.inspection.inspection_tree import InspectionTree, Rewire, bits_of, indices_of
 from planner.inspection.rrt_inspect import (
     GoalBias,
     InspectionOptions,
-    Rewire,
     TargetHeuristic,
-    _InspectionTree,
     _pick_target,
-    bits_of,
-    indices_of,
     plan_inspection,
 )
 from planner.motion.space_information import SpaceInformation
@@ -105,7 +103,7 @@ def test_rewiring_keeps_tree_bookkeeping_exact(room, variant):
     si = SpaceInformation(room, rng)
     vis = room.visibility
     root_bits = bits_of(vis.seen(room.start))
-    tree = _InspectionTree(si, InspectionOptions().metric, room.start, root_bits)
+    tree = InspectionTree(si, InspectionOptions().metric, room.start, root_bits)
     seen_of = {0: root_bits}
     moved = 0
     while len(tree) < 80:
@@ -184,3 +182,10 @@ def test_course_map_full_coverage(course_maps):
     res = plan_inspection(problem, InspectionOptions(max_iterations=4000, max_time_s=300), np.random.default_rng(7))
     assert res.solved, res.reason
     assert _recheck(problem, res).coverage == 1.0
+
+
+def test_no_inspection_points_is_a_failed_result():
+    problem = load_problem(ROOT / "problems" / "room_motion.json")
+    res = plan_inspection(problem, InspectionOptions(), np.random.default_rng(0))
+    assert res.status is Status.FAILED and "no inspection points" in res.reason
+    assert len(res.path) == 0 and res.planner == "rrt-inspect"
