@@ -26,12 +26,13 @@ from typing import Any
 
 import numpy as np
 
+from planner.core.budget import Deadline
 from planner.core.problem import Problem
 from planner.core.result import PlanResult
 from planner.motion.ompl_options import OmplPlanner
 
-#: ``runner(problem, options, rng) -> PlanResult``.
-Runner = Callable[[Problem, Any, np.random.Generator], PlanResult]
+#: ``runner(problem, options, rng, deadline=None) -> PlanResult``.
+Runner = Callable[..., PlanResult]
 #: Prefix of the kinds served by the OMPL backend.
 OMPL_PREFIX = "ompl:"
 
@@ -50,10 +51,11 @@ def _rrt() -> tuple[type, Runner]:
     return RrtOptions, plan_rrt
 
 
-def _plan_ompl(problem: Problem, options: Any, rng: np.random.Generator) -> PlanResult:
+def _plan_ompl(problem: Problem, options: Any, rng: np.random.Generator,
+               deadline: Deadline | None = None) -> PlanResult:
     from planner.motion.ompl_backend import plan_ompl  # imports OMPL
 
-    return plan_ompl(problem, options, rng)
+    return plan_ompl(problem, options, rng, deadline)
 
 
 @functools.cache
@@ -240,7 +242,8 @@ def make_options(kind: PlannerKind | str, options: Mapping[str, Any] | None = No
 
 
 def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANNER,
-                options: Mapping[str, Any] | None = None, seed: int = 0) -> PlanResult:
+                options: Mapping[str, Any] | None = None, seed: int = 0,
+                deadline: Deadline | None = None) -> PlanResult:
     """Run planner ``kind`` on ``problem`` with ``options``, seeded with ``seed``.
 
     Parameters
@@ -254,6 +257,9 @@ def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANN
         accepted for Enum fields. ``None`` means all defaults.
     seed
         Seeds the run's only ``numpy.random.Generator``: the same seed gives the same path.
+    deadline
+        The caller's deadline (the planner also keeps its own ``max_time_s``); cancelling it
+        stops the planner, which returns its best result so far.
 
     Raises
     ------
@@ -262,4 +268,7 @@ def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANN
     """
     kind = planner_kind(kind)
     opts = make_options(kind, options)
-    return kind.entry.runner(problem, opts, np.random.default_rng(seed))
+    rng = np.random.default_rng(seed)
+    if deadline is None:
+        return kind.entry.runner(problem, opts, rng)
+    return kind.entry.runner(problem, opts, rng, deadline=deadline)

@@ -23,12 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.budget import Deadline, resolve
 from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.motion.goals import GoalMode, make_goal_region
 from planner.motion.rrt import SampleStream
-from planner.motion.run import build_result, check_budgets, check_step, failed_result
+from planner.motion.run import build_result, check_budgets, check_step, failed_result, time_reason
 from planner.motion.space import JointSpace
 from planner.motion.space_information import SpaceInformation
 from planner.motion.tree import SearchTree, speculation_depth
@@ -104,7 +105,7 @@ def _valid_prefix(ok: np.ndarray) -> int:
 
 
 def plan_connect(problem: Problem, options: ConnectOptions | None = None,
-                 rng: np.random.Generator | None = None) -> PlanResult:
+                 rng: np.random.Generator | None = None, deadline: Deadline | None = None) -> PlanResult:
     """Plan a motion to ``problem``'s goal with bidirectional RRT-Connect.
 
     Parameters
@@ -115,6 +116,8 @@ def plan_connect(problem: Problem, options: ConnectOptions | None = None,
         Budgets, step, metric, goal mode.
     rng
         The run's only source of randomness (default: a fresh unseeded generator).
+    deadline
+        The caller's deadline (also capped at ``options.max_time_s``); cancelling it stops the run.
 
     Returns
     -------
@@ -130,7 +133,8 @@ def plan_connect(problem: Problem, options: ConnectOptions | None = None,
         goal = make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
     except ValueError as exc:
         return failed_result(problem, PLANNER_NAME, options, str(exc), t0)
-    run = _ConnectRun(problem, SpaceInformation(problem, rng, goal), options, t0)
+    run = _ConnectRun(problem, SpaceInformation(problem, rng, goal), options, t0,
+                      resolve(deadline, options.max_time_s))
     return run.solve()
 
 
@@ -149,8 +153,9 @@ class _ConnectRun:
     """State of one RRT-Connect run: the two trees and the loop."""
 
     def __init__(self, problem: Problem, si: SpaceInformation, options: ConnectOptions,
-                 t0: float) -> None:
+                 t0: float, deadline: Deadline) -> None:
         self.problem, self.si, self.options, self.t0 = problem, si, options, t0
+        self.deadline = deadline
         self.goal = si.goal
         cap = min(options.max_iterations + 1, 1 << 12)
         self.trees = (SearchTree(si.space, options.metric, cap), SearchTree(si.space, options.metric, cap))
@@ -179,14 +184,13 @@ class _ConnectRun:
         if self.position_goal and self.goal.reached(si.start)[0]:
             return self.finish(Status.SOLVED, "the start reaches the goal", 0, si.start[None].copy())
         stream = SampleStream(si, self.goal.configs, 0.0)
-        deadline = self.t0 + opts.max_time_s
         done = 0
         side = 0  # tree extended by the next iteration (0: start tree, 1: goal tree)
         while True:
             if done >= opts.max_iterations:
                 return self.finish(Status.TIMEOUT, f"iteration budget ({opts.max_iterations}) used up", done)
-            if time.perf_counter() >= deadline:
-                return self.finish(Status.TIMEOUT, f"time budget ({opts.max_time_s:g} s) used up", done)
+            if self.deadline.expired():
+                return self.finish(Status.TIMEOUT, time_reason(self.deadline, opts.max_time_s), done)
             size = sum(len(t) for t in self.trees)
             k_max = min(opts.check_batch, opts.max_iterations - done, speculation_depth(size, done))
             targets = stream.peek(k_max)

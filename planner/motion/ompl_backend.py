@@ -46,6 +46,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from planner.core.arm import Arm, wrap_float
+from planner.core.budget import Deadline, resolve
 from planner.core.metrics import Metric, joint_delta, path_cost
 from planner.core.pathcheck import START_TOLERANCE
 from planner.core.problem import Problem
@@ -379,7 +380,7 @@ def _trees(pd: ob.PlannerData, read: Callable[[ob.State], list[float]], n: int) 
 
 # ---------------------------------------------------------------------- planning
 def plan_ompl(problem: Problem, options: OmplOptions | None = None,
-              rng: np.random.Generator | None = None) -> PlanResult:
+              rng: np.random.Generator | None = None, deadline: Deadline | None = None) -> PlanResult:
     """Plan a motion to the problem's goal with an OMPL planner.
 
     Parameters
@@ -391,6 +392,9 @@ def plan_ompl(problem: Problem, options: OmplOptions | None = None,
     rng
         The run's only source of randomness: it seeds OMPL's generator and the inverse
         kinematics of a position goal (default: a fresh unseeded generator).
+    deadline
+        The caller's deadline (also capped at ``options.max_time_s``); cancelling it stops OMPL
+        at its next termination-condition poll.
 
     Returns
     -------
@@ -406,7 +410,7 @@ def plan_ompl(problem: Problem, options: OmplOptions | None = None,
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
     try:
-        return _plan(problem, options, rng, t0)
+        return _plan(problem, options, rng, t0, resolve(deadline, options.max_time_s))
     finally:
         gc.collect()  # the setup is unreachable now: free its OMPL objects before exit can
 
@@ -425,8 +429,9 @@ class _SolveOutcome:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _plan(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float) -> PlanResult:
-    out = _solve(problem, options, rng, t0)
+def _plan(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float,
+          deadline: Deadline) -> PlanResult:
+    out = _solve(problem, options, rng, t0, deadline)
     n = problem.arm.n_joints
     path = np.zeros((0, n)) if out.path is None else out.path
     return build_result(problem, f"ompl:{options.planner.value}", options, status=out.status, reason=out.reason,
@@ -434,7 +439,8 @@ def _plan(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: 
                         trees=out.trees, time_s=out.time_s or None, extra=out.extra)
 
 
-def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float) -> _SolveOutcome:
+def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0: float,
+           deadline: Deadline) -> _SolveOutcome:
     if problem.goal is None:
         return _SolveOutcome(Status.FAILED, "the problem has no goal")
     _quiet_ompl()
@@ -456,15 +462,14 @@ def _solve(problem: Problem, options: OmplOptions, rng: np.random.Generator, t0:
     ss.setup()
 
     polls = [0]
-    deadline = t0 + options.max_time_s
     max_polls = options.max_iterations
 
     def budget_spent() -> bool:
         polls[0] += 1
-        return polls[0] > max_polls or time.perf_counter() > deadline
+        return polls[0] > max_polls or deadline.expired()
 
     status = ss.solve(ob.PlannerTerminationCondition(budget_spent))
-    spent = polls[0] > max_polls or time.perf_counter() > deadline
+    spent = polls[0] > max_polls or deadline.expired()
     out = _SolveOutcome(Status.FAILED, "", iterations=min(polls[0], max_polls))
     mv = setup.motion_validator
     out.extra = {"ompl_seed": seed, "ompl_status": status.asString(), "motion_checks": mv.checked,

@@ -19,11 +19,12 @@ from enum import Enum
 
 import numpy as np
 
+from planner.core.budget import Deadline, resolve
 from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.motion.goals import GoalMode, GoalRegion, make_goal_region
-from planner.motion.run import build_result, check_budgets, check_step, failed_result
+from planner.motion.run import build_result, check_budgets, check_step, failed_result, time_reason
 from planner.motion.space_information import SpaceInformation
 from planner.motion.tree import SearchTree, speculation_depth
 
@@ -138,7 +139,7 @@ class SampleStream:
 
 
 def plan_rrt(problem: Problem, options: RrtOptions | None = None,
-             rng: np.random.Generator | None = None) -> PlanResult:
+             rng: np.random.Generator | None = None, deadline: Deadline | None = None) -> PlanResult:
     """Plan a motion to ``problem``'s goal with the seed's RRT.
 
     Parameters
@@ -149,6 +150,8 @@ def plan_rrt(problem: Problem, options: RrtOptions | None = None,
         Budgets, extension mode, step, goal bias, metric.
     rng
         The run's only source of randomness (default: a fresh unseeded generator).
+    deadline
+        The caller's deadline (also capped at ``options.max_time_s``); cancelling it stops the run.
 
     Returns
     -------
@@ -169,7 +172,7 @@ def plan_rrt(problem: Problem, options: RrtOptions | None = None,
     if goal.reached(si.start)[0]:
         return _result(problem, options, tree, 0, t0, Status.SOLVED, "the start reaches the goal")
     stream = SampleStream(si, goal.configs, options.goal_bias)
-    done, status, reason = _grow(si, goal, tree, stream, options, t0)
+    done, status, reason = _grow(si, goal, tree, stream, options, resolve(deadline, options.max_time_s))
     return _result(problem, options, tree, done.iterations, t0, status, reason, done.vertex)
 
 
@@ -180,16 +183,15 @@ class _Progress:
 
 
 def _grow(si: SpaceInformation, goal: GoalRegion, tree: SearchTree, stream: SampleStream,
-          options: RrtOptions, t0: float) -> tuple[_Progress, Status, str]:
+          options: RrtOptions, deadline: Deadline) -> tuple[_Progress, Status, str]:
     """The RRT loop (speculatively batched; see the module docstring)."""
     prog = _Progress()
-    deadline = t0 + options.max_time_s
     e1 = options.extend is Extension.E1
     while True:
         if prog.iterations >= options.max_iterations:
             return prog, Status.TIMEOUT, f"iteration budget ({options.max_iterations}) used up"
-        if time.perf_counter() >= deadline:
-            return prog, Status.TIMEOUT, f"time budget ({options.max_time_s:g} s) used up"
+        if deadline.expired():
+            return prog, Status.TIMEOUT, time_reason(deadline, options.max_time_s)
         k_max = min(options.check_batch, options.max_iterations - prog.iterations,
                     speculation_depth(tree.size, prog.iterations))
         targets = stream.peek(k_max)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.core.budget import Deadline
 from planner.core.metrics import Metric, path_cost
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status, Tree
@@ -88,3 +89,10 @@ def build_result(problem: Problem, planner: str, options: Any, *, status: Status
 def failed_result(problem: Problem, planner: str, options: Any, reason: str, started: float) -> PlanResult:
     """A ``FAILED`` result without a path (the planner could not start, e.g. no goal states)."""
     return build_result(problem, planner, options, status=Status.FAILED, reason=reason, started=started)
+
+
+def time_reason(deadline: Deadline, max_time_s: float) -> str:
+    """Why a run stopped on its deadline: cancelled (e.g. by a signal), or its time budget."""
+    if deadline.cancelled is not None:
+        return f"stopped: {deadline.cancelled}"
+    return f"time budget ({max_time_s:g} s) used up"
