@@ -1,0 +1,59 @@
+"""Deadlines: shares never outlast their parent, and one cancel stops them all."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from planner.core.budget import Deadline, resolve
+
+
+def test_no_limit_never_expires_and_shares_keep_no_limit() -> None:
+    d = Deadline()
+    assert not d.expired() and math.isinf(d.remaining())
+    assert math.isinf(d.fraction(0.5).at) and d.within(5.0).remaining() <= 5.0
+
+
+def test_shares_are_capped_by_the_parent() -> None:
+    d = Deadline.after(10.0)
+    assert d.within(100.0).at == d.at
+    assert d.within(1.0).at < d.at
+    half = d.fraction(0.5)
+    assert 4.0 < half.remaining() <= 5.0
+
+
+def test_an_expired_deadline_reports_zero_left() -> None:
+    d = Deadline.until(time.perf_counter() - 1.0)
+    assert d.expired() and d.remaining() == 0.0 and d.within(10.0).expired()
+
+
+def test_cancel_expires_the_deadline_and_every_share() -> None:
+    d = Deadline()
+    share, subshare = d.within(60.0), d.fraction(0.5).within(3.0)
+    d.cancel("interrupted (SIGINT)")
+    assert d.expired() and share.expired() and subshare.expired()
+    assert share.cancelled == "interrupted (SIGINT)" and share.remaining() == 0.0
+    d.cancel("again")  # the first reason stays
+    assert d.cancelled == "interrupted (SIGINT)"
+
+
+def test_cancelling_a_share_cancels_its_parent_too() -> None:
+    d = Deadline.after(60.0)
+    d.within(1.0).cancel()
+    assert d.expired()
+
+
+def test_resolve_caps_at_the_planner_budget() -> None:
+    assert resolve(None, 2.0).remaining() <= 2.0
+    parent = Deadline.after(1.0)
+    assert resolve(parent, 100.0).at == parent.at
+
+
+@pytest.mark.parametrize("bad", [-1.0, math.nan])
+def test_bad_budgets_are_refused(bad: float) -> None:
+    with pytest.raises(ValueError):
+        Deadline.after(bad)
+    with pytest.raises(ValueError):
+        Deadline().fraction(bad)
