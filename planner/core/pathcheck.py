@@ -29,7 +29,7 @@ class PathReport:
     problems
         What is wrong, first problem first (empty when valid).
     cost
-        Joints-metric length (workspace units).
+        Length in the problem's cost metric (:attr:`cost_metric`).
     cost_cspace
         Joint-space length (radians).
     goal_reached
@@ -40,6 +40,10 @@ class PathReport:
         Indices of the points seen.
     n_waypoints
         Number of waypoints.
+    cost_metric
+        The metric of :attr:`cost` (the problem's).
+    costs
+        The length in every metric: ``joints`` and ``ee`` in workspace units, ``cspace`` in radians.
     """
 
     valid: bool
@@ -50,12 +54,16 @@ class PathReport:
     coverage: float | None
     seen: list[int] = field(default_factory=list)
     n_waypoints: int = 0
+    cost_metric: Metric = Metric.JOINTS
+    costs: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
         return {
             "valid": self.valid,
             "cost": self.cost,
+            "cost_metric": self.cost_metric.value,
+            "costs": self.costs,
             "cost_cspace": self.cost_cspace,
             "goal_reached": self.goal_reached,
             "coverage": self.coverage,
@@ -86,11 +94,14 @@ def check_path(problem: Problem, configs: np.ndarray) -> PathReport:
     if problem.n_points:
         cov, idx = problem.visibility.coverage(configs)
         coverage, seen = float(cov), [int(i) for i in idx]
+    costs = {m.value: path_cost(problem.arm, configs, m) for m in Metric}
     return PathReport(
         valid=not issues,
         problems=issues,
-        cost=path_cost(problem.arm, configs, Metric.JOINTS),
-        cost_cspace=path_cost(problem.arm, configs, Metric.CSPACE),
+        cost=costs[problem.cost_metric.value],
+        cost_cspace=costs[Metric.CSPACE.value],
+        cost_metric=problem.cost_metric,
+        costs=costs,
         goal_reached=goal,
         coverage=coverage,
         seen=seen,

@@ -11,6 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.core.arm import Arm
+from planner.core.metrics import Metric, path_cost
 from planner.core.motion_check import MotionChecker, MotionOptions
 from planner.core.validity import ArmValidity
 from planner.core.visibility import Visibility
@@ -43,7 +44,11 @@ class Inspection:
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """A planning problem: robot, world, start and a goal and/or inspection points."""
+    """A planning problem: robot, world, start and a goal and/or inspection points.
+
+    ``cost_metric`` is the scene's own cost convention: every stage optimises it and every
+    report prices paths in it (``joints`` unless the problem file says otherwise).
+    """
 
     name: str
     arm: Arm
@@ -54,6 +59,10 @@ class Problem:
     source: str | None = None
     format: str = "native"
     motion_options: MotionOptions = field(default_factory=MotionOptions)
+    cost_metric: Metric = Metric.JOINTS
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "cost_metric", Metric(self.cost_metric))
 
     @cached_property
     def validity(self) -> ArmValidity:
@@ -90,6 +99,18 @@ class Problem:
         sub.__dict__["validity"] = self.validity
         sub.__dict__["motion"] = self.motion
         return sub
+
+    def with_cost(self, metric: Metric | str) -> Problem:
+        """This problem priced in ``metric``, sharing the built checkers."""
+        other = replace(self, cost_metric=Metric(metric))
+        for name in ("validity", "motion", "visibility"):
+            if name in self.__dict__:
+                other.__dict__[name] = self.__dict__[name]
+        return other
+
+    def path_cost(self, configs: np.ndarray) -> float:
+        """Length of a path ``(N, n)`` in :attr:`cost_metric` (units of that metric)."""
+        return path_cost(self.arm, configs, self.cost_metric)
 
     @property
     def n_points(self) -> int:

@@ -22,6 +22,7 @@ import numpy as np
 from shapely.geometry import Polygon, box
 
 from planner.core.arm import COURSE_FOV, COURSE_LINKS, COURSE_RANGE, Arm
+from planner.core.metrics import Metric
 from planner.core.motion_check import MotionOptions
 from planner.core.problem import DEFAULT_GOAL_TOLERANCE, Goal, Inspection, Problem
 from planner.core.validity import ArmValidity
@@ -109,7 +110,7 @@ def problem_from_dict(data: Any, source: str = "<input>", default_name: str = "p
     return _native_problem(r, data, default_name)
 
 
-_NATIVE_KEYS = {"name", "world", "robot", "start", "goal", "inspection", "motion"}
+_NATIVE_KEYS = {"name", "world", "robot", "start", "goal", "inspection", "motion", "cost"}
 
 
 _COURSE_KEYS = {"WIDTH", "HEIGHT", "OBSTACLES", "START", "INSPECTOR_START", "GOAL", "INSPECTION_POINTS"}
@@ -200,7 +201,11 @@ def _native_problem(r: _Reader, data: dict[str, Any], default_name: str) -> Prob
             if res <= 0:
                 raise r.fail("motion.resolution", "must be positive")
             motion = MotionOptions(resolution=res)
-    return _finish(r, name, arm, world, start, "start", goal, inspection, "native", motion)
+    cost = data.get("cost", Metric.JOINTS.value)
+    if not isinstance(cost, str) or cost not in {m.value for m in Metric}:
+        raise r.fail("cost", f"expected one of {', '.join(m.value for m in Metric)}, got {cost!r}")
+    problem = _finish(r, name, arm, world, start, "start", goal, inspection, "native", motion)
+    return problem.with_cost(cost)
 
 
 def _coverage(r: _Reader, value: Any, name: str) -> float:
@@ -328,4 +333,6 @@ def problem_to_dict(problem: Problem) -> dict[str, Any]:
                              "coverage": problem.inspection.coverage}
     if problem.motion_options != MotionOptions():
         out["motion"] = {"resolution": problem.motion_options.resolution}
+    if problem.cost_metric is not Metric.JOINTS:
+        out["cost"] = problem.cost_metric.value
     return out

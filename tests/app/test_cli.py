@@ -45,7 +45,7 @@ def test_check_course_map_staying_put(capsys, tmp_path: Path, course_maps: Path)
     problem = str(course_maps / "map_mp.json")
     code, out, err = run(capsys, "check", problem, str(path_file(tmp_path, [START, START])))
     assert code == 0 and err == ""
-    assert out.startswith("valid, 2 waypoints, cost 0.0 (joints), 0.000 rad (cspace), goal NOT reached")
+    assert out.startswith("valid, 2 waypoints, cost 0.0 (joints), 0.000 rad (cspace), 0.0 (ee), goal NOT reached")
 
 
 def test_check_json_output(capsys, tmp_path: Path, course_maps: Path) -> None:

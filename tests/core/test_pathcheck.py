@@ -76,7 +76,17 @@ def test_coverage_is_reported(room_inspection: Problem) -> None:
 def test_report_dict_fields(room_inspection: Problem) -> None:
     report = check_path(room_inspection, room_inspection.start[None])
     d = report.to_dict()
-    assert set(d) == {"valid", "cost", "cost_cspace", "goal_reached", "coverage", "seen",
-                      "n_waypoints", "problems"}
+    assert set(d) == {"valid", "cost", "cost_metric", "costs", "cost_cspace", "goal_reached", "coverage",
+                      "seen", "n_waypoints", "problems"}
+    assert d["cost_metric"] == "joints" and set(d["costs"]) == {"joints", "cspace", "ee"}
     assert isinstance(report, PathReport) and d["valid"] is True and d["goal_reached"] is None
     assert d["coverage"] == report.coverage and d["seen"] == report.seen
+
+
+def test_cost_is_priced_in_the_problems_metric(room_motion: Problem) -> None:
+    path = np.array([room_motion.start, room_motion.start + 0.05])
+    joints = check_path(room_motion, path)
+    cspace = check_path(room_motion.with_cost(Metric.CSPACE), path)
+    assert joints.cost == pytest.approx(path_cost(room_motion.arm, path, Metric.JOINTS))
+    assert cspace.cost == pytest.approx(path_cost(room_motion.arm, path, Metric.CSPACE))
+    assert cspace.cost_metric is Metric.CSPACE and cspace.costs == joints.costs

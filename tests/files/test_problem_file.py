@@ -346,3 +346,22 @@ def test_unreadable_problem_files(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 def test_a_folder_is_not_a_problem_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert_one_line_error(capsys, ["info", str(tmp_path)], tmp_path, "")
+
+
+@pytest.mark.parametrize("metric", ["joints", "cspace", "ee"])
+def test_cost_field_sets_the_metric_and_round_trips(metric: str) -> None:
+    p = problem_from_dict({**GOOD, "cost": metric})
+    assert p.cost_metric.value == metric
+    again = problem_from_dict(problem_to_dict(p))
+    assert again.cost_metric is p.cost_metric
+    assert ("cost" in problem_to_dict(p)) == (metric != "joints")  # the default is not written
+
+
+def test_cost_defaults_to_joints() -> None:
+    assert problem_from_dict(GOOD).cost_metric.value == "joints"
+
+
+@pytest.mark.parametrize("bad", ["length", 3, ["cspace"], None])
+def test_bad_cost_names_the_field(bad: object) -> None:
+    with pytest.raises(InputError, match=r"cost: expected one of ee, joints, cspace"):
+        problem_from_dict({**GOOD, "cost": bad}, source="p.json")

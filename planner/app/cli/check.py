@@ -6,7 +6,7 @@ import argparse
 import json
 import logging
 
-from planner.app.cli.common import EXIT_INVALID, EXIT_OK
+from planner.app.cli.common import COST_DIGITS, COST_ORDER, COST_UNIT, EXIT_INVALID, EXIT_OK
 from planner.core.pathcheck import check_path
 from planner.files.path_file import read_path
 from planner.files.problem_file import load_problem
@@ -23,8 +23,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report.to_dict()))
     else:
         head = "valid" if report.valid else f"INVALID: {report.problems[0]}"
-        parts = [head, f"{report.n_waypoints} waypoints", f"cost {report.cost:.1f} (joints)",
-                 f"{report.cost_cspace:.3f} rad (cspace)"]
+        order = (report.cost_metric, *(m for m in COST_ORDER if m is not report.cost_metric))
+        costs = [f"{report.costs[m.value]:.{COST_DIGITS[m]}f}{COST_UNIT[m]} ({m.value})" for m in order]
+        parts = [head, f"{report.n_waypoints} waypoints", f"cost {costs[0]}", *costs[1:]]
         if report.goal_reached is not None:
             parts.append("goal reached" if report.goal_reached else "goal NOT reached")
         if report.coverage is not None:

@@ -7,7 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.core.metrics import Metric
+
 EXIT_OK, EXIT_INVALID, EXIT_INPUT = 0, 1, 2
+#: Decimals a cost is printed with, per metric (workspace units vs radians).
+COST_DIGITS = {Metric.JOINTS: 1, Metric.EE: 1, Metric.CSPACE: 3}
+#: Unit suffix of a printed cost, per metric.
+COST_UNIT = {Metric.JOINTS: "", Metric.EE: "", Metric.CSPACE: " rad"}
+#: Order in which costs are listed after the problem's own.
+COST_ORDER = (Metric.JOINTS, Metric.CSPACE, Metric.EE)
 
 
 class Parser(argparse.ArgumentParser):
