@@ -96,3 +96,45 @@ def time_reason(deadline: Deadline, max_time_s: float) -> str:
     if deadline.cancelled is not None:
         return f"stopped: {deadline.cancelled}"
     return f"time budget ({max_time_s:g} s) used up"
+
+
+#: Coverage gains below this (a fraction) do not count as an improvement (float round-off).
+COVERAGE_EPS = 1e-12
+
+
+class ProgressLog:
+    """The anytime record of a run: ``[t, coverage, cost]`` each time the best path improves.
+
+    ``t`` is seconds since ``started`` (``time.perf_counter()``), ``coverage`` the fraction of
+    inspection points the best path sees (``None`` for motion problems) and ``cost`` its length
+    in the problem's cost metric. An entry is kept only if it is better than the last one: more
+    coverage, or the same coverage at a lower cost, so the log is monotone by construction.
+    """
+
+    def __init__(self, started: float) -> None:
+        self.started = started
+        self.entries: list[list[float | None]] = []
+
+    def improves(self, coverage: float | None, cost: float) -> bool:
+        """Whether a path with ``coverage`` and ``cost`` beats the last entry."""
+        if not self.entries:
+            return True
+        _, best_cov, best_cost = self.entries[-1]
+        if coverage is not None and best_cov is not None:
+            if coverage > best_cov + COVERAGE_EPS:
+                return True
+            if coverage < best_cov - COVERAGE_EPS:
+                return False
+        return cost < best_cost
+
+    def record(self, coverage: float | None, cost: float, now: float | None = None) -> bool:
+        """Log a new best path (if it improves); returns whether it did."""
+        if not self.improves(coverage, cost):
+            return False
+        t = (time.perf_counter() if now is None else now) - self.started
+        self.entries.append([round(t, 6), coverage, cost])
+        return True
+
+    def to_list(self) -> list[list[float | None]]:
+        """JSON-ready copy, for ``PlanResult.extra["progress"]``."""
+        return [list(e) for e in self.entries]

@@ -57,3 +57,17 @@ def test_bad_budgets_are_refused(bad: float) -> None:
         Deadline.after(bad)
     with pytest.raises(ValueError):
         Deadline().fraction(bad)
+
+
+def test_progress_log_keeps_only_improvements() -> None:
+    from planner.motion.run import ProgressLog
+
+    log = ProgressLog(started=0.0)
+    assert log.record(0.2, 10.0, now=0.1)
+    assert not log.record(0.2, 12.0, now=0.2)   # same coverage, dearer
+    assert not log.record(0.1, 1.0, now=0.3)    # less coverage, however cheap
+    assert log.record(0.2, 9.0, now=0.4)        # same coverage, cheaper
+    assert log.record(0.5, 30.0, now=0.5)       # more coverage, dearer
+    assert log.to_list() == [[0.1, 0.2, 10.0], [0.4, 0.2, 9.0], [0.5, 0.5, 30.0]]
+    motion = ProgressLog(started=0.0)
+    assert motion.record(None, 5.0, now=1.0) and not motion.record(None, 6.0, now=2.0)
