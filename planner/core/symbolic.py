@@ -408,9 +408,25 @@ def separating_line(
     B = _point_matrix(b_points)
     m = A.shape[0]
     margins = ca.vertcat(*margin_a) if isinstance(margin_a, (list, tuple)) else margin_a * ca.DM.ones(m)
-    n = ca.vertcat(ca.cos(phi), ca.sin(phi))
-    g = ca.vertcat(_project(A, n) - offset - margins, offset - _project(B, n) - margin_b)
+    g = _separation_rows(A, B, phi, offset, margins, margin_b)
+    phi0, offset0 = _widest_gap_line(A, B, margins, margin_b, b_axes)
+    return g, phi0, offset0
 
+
+def _separation_rows(A: Any, B: Any, phi: Expr, offset: Expr, margins: Any, margin_b: Expr) -> Any:
+    """``n . a - offset - margin_a >= 0`` for every row ``a`` of ``A``, then
+    ``offset - n . v - margin_b >= 0`` for every row ``v`` of ``B``, ``n = (cos phi, sin phi)``
+    (lengths in the points' unit)."""
+    n = ca.vertcat(ca.cos(phi), ca.sin(phi))
+    return ca.vertcat(_project(A, n) - offset - margins, offset - _project(B, n) - margin_b)
+
+
+def _widest_gap_line(A: Any, B: Any, margins: Any, margin_b: Expr,
+                     b_axes: np.ndarray | None) -> tuple[Expr, Expr]:
+    """The initial guess of :func:`separating_line`: among the candidate axes (the direction
+    between the centroids, then the edge normals of A, then ``b_axes`` or those of B) the one
+    with the widest gap between the margin-shifted projections; returns its angle (radians) and
+    the offset centred in the gap (the points' unit)."""
     d = _centroid(A) - _centroid(B)
     candidates = [d / ca.sqrt(ca.sumsqr(d) + AXIS_EPS), *_axis_candidates(A)]
     candidates += list(b_axes) if b_axes is not None else _axis_candidates(B)
@@ -425,7 +441,7 @@ def separating_line(
         better = current[0] > best[0]
         best = tuple(ca.if_else(better, new, old) for new, old in zip(current, best))
     _, cx, cy, twice_mid = best
-    return g, ca.atan2(cy, cx), 0.5 * twice_mid
+    return ca.atan2(cy, cx), 0.5 * twice_mid
 
 
 # ---------------------------------------------------------------------- problem assembly

@@ -43,9 +43,11 @@ from planner.core.metrics import joint_delta, normalise
 from planner.core.problem import Problem
 from planner.core.symbolic import (
     ConvexPiece,
+    ParamLayout,
     bearing_offset,
     convex_pieces,
     forward_kinematics,
+    ipopt_options,
     link_pairs,
     scaled_geometry,
     separating_line,
@@ -56,6 +58,17 @@ log = logging.getLogger(__name__)
 
 #: Keeps relative joints this far (radians) from +-pi, where two links fold onto each other.
 FOLD_GUARD = 1e-3
+#: The first step, which leaves the fixed start, keeps at most this share of the start's
+#: clearance as its obstacle margin (fraction).
+START_CLEARANCE_SHARE = 0.5
+#: A sight line keeps at most this share of its fixed target's distance to a piece as the
+#: target's margin (fraction).
+TARGET_CLEARANCE_SHARE = 0.5
+#: The step bound is at least the initial guess's largest step grown by this (fraction), so the
+#: guess is feasible.
+STEP_BOUND_SLACK = 1e-6
+#: The goal tolerance less the goal margin is never below this share of the tolerance (fraction).
+MIN_GOAL_TOLERANCE_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -178,6 +191,36 @@ class NlpSolution:
 
 
 # ---------------------------------------------------------------------- building
+class _Rows:
+    """The NLP's constraint rows ``lbg <= g <= ubg``, added block by block."""
+
+    def __init__(self) -> None:
+        self._g: list[Any] = []
+        self._lbg: list[np.ndarray] = []
+        self._ubg: list[np.ndarray] = []
+        #: Row range in ``g`` of every block, by label.
+        self.blocks: dict[str, slice] = {}
+        self._count = 0
+
+    def add(self, expr: Any, lo: float, hi: float, label: str) -> slice:
+        """Add ``lo <= e <= hi`` for every entry ``e`` of ``expr`` (column-major); returns its rows."""
+        rows = expr.numel()
+        self._g.append(ca.vec(expr))
+        self._lbg.append(np.broadcast_to(np.asarray(lo, float), (rows,)))
+        self._ubg.append(np.broadcast_to(np.asarray(hi, float), (rows,)))
+        block = self.blocks[label] = slice(self._count, self._count + rows)
+        self._count += rows
+        return block
+
+    def g(self) -> Any:
+        """Every row's expression, stacked."""
+        return ca.vertcat(*self._g)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``lbg`` and ``ubg``."""
+        return np.concatenate(self._lbg), np.concatenate(self._ubg)
+
+
 class PathNlp:
     """The smoothing NLP for one problem, waypoint count and keeper layout; solve many times.
 
@@ -199,105 +242,108 @@ class PathNlp:
                  options: NlpOptions | None = None) -> None:
         t0 = time.perf_counter()
         self.problem = problem
-        self.options = o = options if options is not None else NlpOptions()
-        self.n_waypoints = N = n_waypoints
+        self.options = options if options is not None else NlpOptions()
+        self.n_waypoints = n_waypoints
         self.keepers = keepers
-        arm = problem.arm
-        self.scale = arm.reach
-        self._arm_s, self._world_s = scaled_geometry(arm, problem.world, self.scale)
-        self.pieces = convex_pieces(self._world_s)
-        n = arm.n_joints
-        self.n_joints = n
-
-        Q = ca.MX.sym("Q", n, N)
-        margin = ca.MX.sym("margin")             # obstacle margin (NLP units)
-        pair_margin = ca.MX.sym("pair_margin", 1, N - 1)
-        goal = ca.MX.sym("goal", 2)
-        step_f, self._step_init, n_step_aux = self._step_block()
-        way_f, self._way_init, n_way_aux = self._waypoint_block()
-        A_step = ca.MX.sym("A_step", n_step_aux, N - 1)
-        A_way = ca.MX.sym("A_way", n_way_aux, N - 1)
-        xs = [ca.vec(Q), ca.vec(A_step), ca.vec(A_way)]
-        gs, lbg, ubg = [], [], []
-
-        def add(expr: Any, lo: float | np.ndarray, hi: float | np.ndarray, label: str) -> None:
-            rows = expr.numel()
-            gs.append(ca.vec(expr))
-            lbg.append(np.broadcast_to(np.asarray(lo, float), (rows,)))
-            ubg.append(np.broadcast_to(np.asarray(hi, float), (rows,)))
-            self._labels.append((label, rows))
-
-        self._labels: list[tuple[str, int]] = []
-        # steps: obstacle hulls (margins per step: the first may be tighter) and the step bound
-        if n_step_aux:
-            g_step = step_f.map(N - 1)(Q[:, :-1], Q[:, 1:], A_step, pair_margin)
-            add(g_step, 0.0, math.inf, "step clearance")
-        add(Q[:, 1:] - Q[:, :-1], -1.0, 1.0, "step bound")      # scaled per solve (lbg/ubg)
-        self._step_rows = self._rows_of("step bound")
-        # waypoints 1..N-1: bounds and self-collision
-        g_way = way_f.map(N - 1)(Q[:, 1:], A_way, ca.repmat(margin, 1, N - 1))
-        add(g_way, 0.0, math.inf, "waypoint clearance")
-        # goal
-        pts_last, _ = forward_kinematics(self._arm_s, Q[:, -1])
+        self.n_joints = problem.arm.n_joints
         self.has_goal = problem.goal is not None
-        if self.has_goal:
-            ex, ey = pts_last[-1]
-            add(ca.vertcat((ex - goal[0]) ** 2 + (ey - goal[1]) ** 2), -math.inf, 0.0, "goal")
-            self._goal_row = self._rows_of("goal")
-        # keepers
-        sight_aux, sight_init = [], []
-        view_limits = ca.MX.sym("view_limits", 2 * len(keepers))
-        for k, (w, p) in enumerate(keepers):
-            g_k, aux_k, init_k = self._keeper_block(Q[:, w], p, view_limits[2 * k], view_limits[2 * k + 1],
-                                                    margin)
-            add(g_k, 0.0, math.inf, f"keeper {w} sees point {p}")
-            sight_aux.append(aux_k)
-            sight_init.append(init_k)
+        self.scale = problem.arm.reach
+        self._arm_s, self._world_s = scaled_geometry(problem.arm, problem.world, self.scale)
+        self.pieces = convex_pieces(self._world_s)
+        self._build()
+        self._q_lo, self._q_hi = self._joint_bounds()
+        #: Time spent building (seconds).
+        self.build_time_s = time.perf_counter() - t0
+        log.debug("path NLP N=%d, %d keepers: %d variables, %d constraints, built in %.2f s",
+                  n_waypoints, len(keepers), self._nx, len(self._lbg), self.build_time_s)
+
+    def _build(self) -> None:
+        """Declare the variables and parameters, add every constraint family, build the solver.
+
+        Sets the solver, the constraint bounds and row blocks, the sizes of the variable blocks
+        and the functions that initialise the auxiliary variables.
+        """
+        n, N = self.n_joints, self.n_waypoints
+        Q = ca.MX.sym("Q", n, N)
+        self._layout = ParamLayout(ca.MX)
+        margin = self._layout.add("margin")                      # obstacle margin (NLP units)
+        pair_margin = self._layout.add("pair_margin", 1, N - 1)  # per step: the first may be tighter
+        goal = self._layout.add("goal", 2)                       # goal position (NLP units)
+        view_limits = self._layout.add("view_limits", 2, len(self.keepers))  # per keeper: range, angle
+        rows = _Rows()
+        xs = [ca.vec(Q), ca.vec(self._add_step_rows(rows, Q, pair_margin)),
+              ca.vec(self._add_waypoint_rows(rows, Q, margin))]
+        self._goal_row = self._add_goal_row(rows, Q, goal)
+        sight_aux = self._add_keeper_rows(rows, Q, view_limits, margin)
         if sight_aux:
             xs.append(ca.vertcat(*sight_aux))
-        self._sight_init = ca.Function("sight_init", [Q, margin], [ca.vertcat(*sight_init)]) if sight_init else None
-
         objective = self._objective(Q)
         x = ca.vertcat(*xs)
-        p = ca.vertcat(margin, ca.vec(pair_margin), goal, view_limits)
         self._nx = x.numel()
         self._n_q = n * N
-        self._n_step_aux = n_step_aux * (N - 1)
-        self._n_way_aux = n_way_aux * (N - 1)
-        opts = {
-            "print_time": False,
-            "expand": True,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": o.max_iter,
-            "ipopt.max_wall_time": o.max_time_s,
-            "ipopt.tol": o.tol,
-            "ipopt.acceptable_tol": o.acceptable_tol,
-            "ipopt.mu_init": o.mu_init,
-        }
-        for key, value in o.ipopt_options:
-            opts[f"ipopt.{key}"] = value
-        self._solver = ca.nlpsol("path_smoothing", "ipopt", {"x": x, "p": p, "f": objective,
-                                                             "g": ca.vertcat(*gs)}, opts)
-        self._lbg = np.concatenate(lbg)
-        self._ubg = np.concatenate(ubg)
-        # variable bounds: start fixed per solve; relative joints away from +-pi; limits
+        self._solver = ca.nlpsol("path_smoothing", "ipopt",
+                                 {"x": x, "p": self._layout.vector(), "f": objective, "g": rows.g()},
+                                 self._solver_options())
+        self._lbg, self._ubg = rows.bounds()
+
+    def _add_step_rows(self, rows: _Rows, Q: ca.MX, pair_margin: ca.MX) -> ca.MX:
+        """Per step: separating lines between the swept links and the obstacle pieces (margin
+        per step), and the step bound (scaled per solve). Returns the steps' auxiliary variables."""
+        N = self.n_waypoints
+        step_f, self._step_init, n_aux = self._step_block()
+        A_step = ca.MX.sym("A_step", n_aux, N - 1)
+        if n_aux:
+            rows.add(step_f.map(N - 1)(Q[:, :-1], Q[:, 1:], A_step, pair_margin), 0.0, math.inf,
+                     "step clearance")
+        self._step_rows = rows.add(Q[:, 1:] - Q[:, :-1], -1.0, 1.0, "step bound")
+        self._n_step_aux = n_aux * (N - 1)
+        return A_step
+
+    def _add_waypoint_rows(self, rows: _Rows, Q: ca.MX, margin: ca.MX) -> ca.MX:
+        """Waypoints ``1..N-1``: joints inside the world bounds, non-adjacent links apart.
+        Returns the waypoints' auxiliary variables."""
+        N = self.n_waypoints
+        way_f, self._way_init, n_aux = self._waypoint_block()
+        A_way = ca.MX.sym("A_way", n_aux, N - 1)
+        rows.add(way_f.map(N - 1)(Q[:, 1:], A_way, ca.repmat(margin, 1, N - 1)), 0.0, math.inf,
+                 "waypoint clearance")
+        self._n_way_aux = n_aux * (N - 1)
+        return A_way
+
+    def _add_goal_row(self, rows: _Rows, Q: ca.MX, goal: ca.MX) -> slice | None:
+        """The last end effector near the goal (its bound is set per solve); ``None`` without a goal."""
+        if not self.has_goal:
+            return None
+        pts_last, _ = forward_kinematics(self._arm_s, Q[:, -1])
+        ex, ey = pts_last[-1]
+        return rows.add(ca.vertcat((ex - goal[0]) ** 2 + (ey - goal[1]) ** 2), -math.inf, 0.0, "goal")
+
+    def _add_keeper_rows(self, rows: _Rows, Q: ca.MX, view_limits: ca.MX, margin: ca.MX) -> list[ca.MX]:
+        """Every keeper keeps seeing its point. Returns the sight lines' auxiliary variables and
+        sets the function initialising them."""
+        sight_aux, sight_init = [], []
+        for k, (w, p) in enumerate(self.keepers):
+            g_k, aux_k, init_k = self._keeper_block(Q[:, w], p, view_limits[0, k], view_limits[1, k], margin)
+            rows.add(g_k, 0.0, math.inf, f"keeper {w} sees point {p}")
+            sight_aux.append(aux_k)
+            sight_init.append(init_k)
+        self._sight_init = ca.Function("sight_init", [Q, margin], [ca.vertcat(*sight_init)]) if sight_init else None
+        return sight_aux
+
+    def _solver_options(self) -> dict[str, Any]:
+        """IPOPT's options: silent, the options' limits and barrier start, the user's extras last."""
+        o = self.options
+        return ipopt_options(max_iter=o.max_iter, max_wall_time_s=o.max_time_s, tol=o.tol,
+                             acceptable_tol=o.acceptable_tol, expand=True, extra=o.ipopt_options,
+                             mu_init=o.mu_init)
+
+    def _joint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-joint variable bounds (radians): the limits, relative joints kept off ``+-pi``."""
+        arm = self.problem.arm
         lo, hi = arm.lower.copy(), arm.upper.copy()
         lo[1:] = np.maximum(lo[1:], -math.pi + FOLD_GUARD)
         hi[1:] = np.minimum(hi[1:], math.pi - FOLD_GUARD)
-        self._q_lo, self._q_hi = lo, hi
-        #: Time spent building (seconds).
-        self.build_time_s = time.perf_counter() - t0
-        log.debug("path NLP N=%d, %d keepers: %d variables, %d constraints, built in %.2f s", N,
-                  len(keepers), self._nx, len(self._lbg), self.build_time_s)
-
-    def _rows_of(self, label: str) -> slice:
-        start = 0
-        for name, rows in self._labels:
-            if name == label:
-                return slice(start, start + rows)
-            start += rows
-        raise KeyError(label)
+        return lo, hi
 
     # one step: separating lines between link hulls and the pieces they can reach
     def _reachable(self) -> list[tuple[int, ConvexPiece]]:
@@ -388,7 +434,8 @@ class PathNlp:
         init = []
         for k, piece in enumerate(near):
             # the target is fixed: its margin is what its distance to the piece allows
-            t_margin = min(float(piece.distance(target)) * 0.5, self.options.margin / self.scale)
+            t_margin = min(float(piece.distance(target)) * TARGET_CLEARANCE_SHARE,
+                           self.options.margin / self.scale)
             gk, phi0, off0 = separating_line([pts[-1], tp], piece.vertices, aux[2 * k], aux[2 * k + 1],
                                              [margin, t_margin], 0.0, b_axes=piece.outward_normals)
             g.append(gk)
@@ -414,21 +461,6 @@ class PathNlp:
         return ca.sum2(L) + self.options.energy_weight * (N - 1) * ca.sum2(E)
 
     # ------------------------------------------------------------------ solving
-    def _view_limits(self, q0: np.ndarray) -> np.ndarray:
-        """Per keeper: range limit (NLP units) and angle limit (radians) for this initial guess."""
-        arm = self.problem.arm
-        keep = 1.0 - self.options.view_margin
-        out = np.empty(2 * len(self.keepers))
-        for k, (w, p) in enumerate(self.keepers):
-            ee = arm.end_effector(q0[w])
-            d = self.problem.inspection.points[p] - ee
-            dist = float(np.hypot(d[0], d[1]))
-            off = abs(float(wrap_angle(math.atan2(d[1], d[0]) - arm.heading(q0[w]))))
-            r = arm.sensor_range
-            out[2 * k] = (min(max(keep * r, dist), r) if math.isfinite(r) else 1.0) / self.scale
-            out[2 * k + 1] = min(max(keep * 0.5 * arm.fov, off), 0.5 * arm.fov)
-        return out
-
     def solve(self, initial: np.ndarray, margin: float | None = None) -> NlpSolution:
         """Smooth the resampled path ``initial`` (``(N, n)``, radians; ``initial[0]`` the start).
 
@@ -440,22 +472,54 @@ class PathNlp:
         margin
             Obstacle and border clearance (workspace units); default the options' margin.
         """
-        o = self.options
-        problem = self.problem
-        arm = problem.arm
-        N, n = self.n_waypoints, self.n_joints
+        arm = self.problem.arm
         q0 = unwrap(arm, normalise(arm, initial))   # relative joints in (-pi, pi), joint 0 continuous
-        if q0.shape != (N, n):
-            raise ValueError(f"expected an initial path of shape {(N, n)}, got {q0.shape}")
-        margin = o.margin if margin is None else float(margin)
-        m_s = margin / self.scale
+        if q0.shape != (self.n_waypoints, self.n_joints):
+            raise ValueError(f"expected an initial path of shape {(self.n_waypoints, self.n_joints)}, "
+                             f"got {q0.shape}")
+        m_s = (self.options.margin if margin is None else float(margin)) / self.scale
+        x0 = self._initial_x(q0, m_s)
+        lbx, ubx = self._variable_bounds(q0)
+        # keep the initial guess inside the variable bounds
+        x0[: self._n_q] = np.clip(x0[: self._n_q], lbx[: self._n_q], ubx[: self._n_q])
+        lbg, ubg = self._constraint_bounds(q0)
+        params = self._parameters(q0, m_s)
+        t0 = time.perf_counter()
+        sol = self._solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        return self._solution(np.asarray(sol["x"]).ravel(), initial, time.perf_counter() - t0)
+
+    def _parameters(self, q0: np.ndarray, m_s: float) -> np.ndarray:
+        """The parameter vector for the unwrapped initial guess ``q0`` (radians) and the obstacle
+        margin ``m_s`` (NLP units)."""
+        problem = self.problem
         # the first step starts at the fixed start: do not demand more clearance than it has
         _, start_clear = problem.validity.check(q0[:1])
-        pair_margin = np.full(N - 1, m_s)
-        pair_margin[0] = min(m_s, 0.5 * float(start_clear[0]) / self.scale)
+        pair_margin = np.full(self.n_waypoints - 1, m_s)
+        pair_margin[0] = min(m_s, START_CLEARANCE_SHARE * float(start_clear[0]) / self.scale)
         goal = (problem.goal.position / self.scale) if self.has_goal else np.zeros(2)
-        params = np.concatenate(([m_s], pair_margin, goal, self._view_limits(q0)))
+        return self._layout.pack(margin=m_s, pair_margin=pair_margin, goal=goal,
+                                 view_limits=self._view_limits(q0))
 
+    def _view_limits(self, q0: np.ndarray) -> np.ndarray:
+        """Per keeper (columns): range limit (NLP units) and angle limit (radians) for this
+        initial guess, ``(2, K)``."""
+        arm = self.problem.arm
+        keep = 1.0 - self.options.view_margin
+        out = np.empty((2, len(self.keepers)))
+        for k, (w, p) in enumerate(self.keepers):
+            ee = arm.end_effector(q0[w])
+            d = self.problem.inspection.points[p] - ee
+            dist = float(np.hypot(d[0], d[1]))
+            off = abs(float(wrap_angle(math.atan2(d[1], d[0]) - arm.heading(q0[w]))))
+            r = arm.sensor_range
+            out[0, k] = (min(max(keep * r, dist), r) if math.isfinite(r) else 1.0) / self.scale
+            out[1, k] = min(max(keep * 0.5 * arm.fov, off), 0.5 * arm.fov)
+        return out
+
+    def _initial_x(self, q0: np.ndarray, m_s: float) -> np.ndarray:
+        """The full initial guess: the waypoints ``q0`` (radians), then every auxiliary block
+        initialised from them (margin ``m_s``, NLP units)."""
+        N = self.n_waypoints
         QT = q0.T
         x0 = [QT.ravel(order="F")]
         if self._n_step_aux:
@@ -464,36 +528,43 @@ class PathNlp:
             x0.append(np.asarray(self._way_init.map(N - 1)(QT[:, 1:])).ravel(order="F"))
         if self._sight_init is not None:
             x0.append(np.asarray(self._sight_init(QT, m_s)).ravel())
-        x0 = np.concatenate(x0)
+        return np.concatenate(x0)
 
+    def _variable_bounds(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of every variable: the joint bounds, the first waypoint fixed at ``q0[0]``
+        (radians), the auxiliary variables free."""
+        N, n = self.n_waypoints, self.n_joints
         lbx = np.full(self._nx, -math.inf)
         ubx = np.full(self._nx, math.inf)
         lo = np.tile(self._q_lo, N)
         hi = np.tile(self._q_hi, N)
         lo[:n] = hi[:n] = q0[0]
-        # keep the initial guess inside the variable bounds
         lbx[: self._n_q], ubx[: self._n_q] = lo, hi
-        x0[: self._n_q] = np.clip(x0[: self._n_q], lo, hi)
+        return lbx, ubx
 
+    def _constraint_bounds(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds for the initial guess ``q0``: the step bound at least its largest
+        step (radians), the goal tolerance less the margin (never below a share of it)."""
+        o, goal = self.options, self.problem.goal
         lbg, ubg = self._lbg.copy(), self._ubg.copy()
         steps = np.abs(np.diff(q0, axis=0)).max()
-        h = max(o.step, steps * (1.0 + 1e-6))
+        h = max(o.step, steps * (1.0 + STEP_BOUND_SLACK))
         lbg[self._step_rows] *= h
         ubg[self._step_rows] *= h
         if self.has_goal:
-            tol = max(problem.goal.tolerance - o.goal_margin, 0.5 * problem.goal.tolerance)
+            tol = max(goal.tolerance - o.goal_margin, MIN_GOAL_TOLERANCE_SHARE * goal.tolerance)
             ubg[self._goal_row] = (tol / self.scale) ** 2
+        return lbg, ubg
 
-        t0 = time.perf_counter()
-        sol = self._solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        dt = time.perf_counter() - t0
+    def _solution(self, x: np.ndarray, initial: np.ndarray, solve_time_s: float) -> NlpSolution:
+        """The path in the solution vector ``x``, with the solver's statistics."""
+        arm = self.problem.arm
         stats = self._solver.stats()
-        x = np.asarray(sol["x"]).ravel()
-        path = normalise(arm, x[: self._n_q].reshape(N, n))
+        path = normalise(arm, x[: self._n_q].reshape(self.n_waypoints, self.n_joints))
         path[0] = initial[0]
         return NlpSolution(path=path, success=bool(stats.get("success", False)),
                            status=str(stats.get("return_status", "")),
-                           iterations=int(stats.get("iter_count", 0)), solve_time_s=dt)
+                           iterations=int(stats.get("iter_count", 0)), solve_time_s=solve_time_s)
 
 
 def unwrap(arm: Any, path: np.ndarray) -> np.ndarray:

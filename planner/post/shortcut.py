@@ -24,7 +24,6 @@ Three kinds of edit, all expressed as one *candidate* type (a stretch from a poi
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass
 
@@ -67,7 +66,8 @@ class ShortcutOptions:
     greedy
         Run greedy passes (before and after the random rounds).
     max_time_s
-        Wall-clock budget (seconds).
+        Wall-clock budget (seconds) of all passes together: no greedy step and no random round
+        starts after it.
     """
 
     max_rounds: int = 200
@@ -327,7 +327,8 @@ def _remove_duplicates(w: _WorkPath) -> _WorkPath:
 
 
 def _greedy_pass(w: _WorkPath, deadline: float) -> tuple[_WorkPath, int, int]:
-    """From each waypoint, jump to the farthest later waypoint one valid motion reaches."""
+    """From each waypoint, jump to the farthest later waypoint one valid motion reaches; no step
+    starts at or after ``deadline`` (a ``time.perf_counter()`` value, seconds)."""
     accepted = checked = 0
     i = 0
     while i < w.n - 2 and time.perf_counter() < deadline:
@@ -455,7 +456,7 @@ def shortcut_path(problem: Problem, path: np.ndarray, options: ShortcutOptions |
         if stall >= options.patience:
             break
     if options.greedy and w.n >= 3:
-        w, acc, chk = _greedy_pass(w, math.inf if time.perf_counter() < deadline else deadline)
+        w, acc, chk = _greedy_pass(w, deadline)
         accepted, checked = accepted + acc, checked + chk
     log.debug("shortcut: %d rounds, %d edits, %d motions checked, cost %.1f", rounds, accepted,
               checked, w.cost)

@@ -5,8 +5,8 @@
 ``shortcut``
     Coverage-preserving shortcutting (:mod:`planner.post.shortcut`).
 ``nlp``
-    The CasADi/IPOPT smoothing NLP (:mod:`planner.post.path_nlp`) on the given path, then the polish
-    (see ``all``).
+    The CasADi/IPOPT smoothing NLP (:mod:`planner.post.nlp_stage`, :mod:`planner.post.path_nlp`)
+    on the given path, then the polish (see ``all``).
 ``all`` (default)
     A quick shortcut pass, then the NLP from its result, then a short shortcut *polish* that
     drops the waypoints the dense NLP path no longer needs. (The NLP does the real work; a
@@ -16,10 +16,11 @@
     it knows nothing of coverage, so on inspection problems its result is kept only if it
     happens to see every point the input saw.
 
-Whatever a stage produces is re-checked with the exact checkers (every waypoint valid, every
-motion certified, the start unchanged, the goal still reached, every point the input saw still
-seen from some waypoint) and kept only when it is also no longer (``joints`` metric) than the
-path so far. So the result is never invalid, never longer, and never sees less than the input.
+Whatever a stage produces is judged by one rule (:class:`planner.post.acceptance.AcceptanceRule`,
+built on the independent checker :func:`planner.core.pathcheck.check_path`: every waypoint
+valid, every motion certified, the start unchanged, the goal still reached, every point the
+input saw still seen from some waypoint) and kept only when it is also no longer (``joints``
+metric) than the path so far. So the result is never invalid, never longer, and never sees less than the input.
 """
 
 from __future__ import annotations
@@ -28,20 +29,25 @@ import dataclasses
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import partial
 from typing import Any
 
 import numpy as np
 
-from planner.core.metrics import Metric, joint_delta, path_cost
-from planner.core.pathcheck import START_TOLERANCE
 from planner.core.problem import Problem
 from planner.motion.ompl_options import SimplifyMethod
-from planner.post.path_nlp import NlpOptions, path_nlp, resample, unwrap
+from planner.post.acceptance import AcceptanceRule, Verdict
+from planner.post.nlp_stage import run_nlp_stage
+from planner.post.path_nlp import NlpOptions
 from planner.post.shortcut import ShortcutOptions, shortcut_path
 
 log = logging.getLogger(__name__)
+
+#: Shortest time budget (seconds) a stage gets, even when the run's deadline has passed.
+MIN_STAGE_BUDGET_S = 1e-3
 
 
 class SmoothMethod(str, Enum):
@@ -206,104 +212,143 @@ class SmoothReport:
         return out
 
 
-# ---------------------------------------------------------------------- exact acceptance
+# ---------------------------------------------------------------------- the run
 @dataclass(frozen=True)
-class _Target:
-    """What every result must keep: the start, the goal, the points the input saw."""
+class _Proposal:
+    """What a stage proposes: a path (or ``None``), one line on what it did, and the path's
+    verdict when the stage has judged it already."""
 
-    problem: Problem
-    start: np.ndarray
-    required: np.ndarray      # boolean (P,)
-
-    def problem_with(self, path: np.ndarray) -> str | None:
-        """Why ``path`` is unacceptable, or ``None`` (exact checks only)."""
-        p = self.problem
-        if len(path) == 0:
-            return "empty path"
-        if np.abs(joint_delta(p.arm, self.start, path[0])).max() > START_TOLERANCE:
-            return "waypoint 0 is not the problem's start"
-        valid = p.validity.is_valid(path)
-        if not valid.all():
-            return f"waypoint {int(np.argmin(valid))} is invalid"
-        if len(path) > 1:
-            motions = p.motion.motions_valid(path[:-1], path[1:])
-            if not motions.all():
-                return f"motion {int(np.argmin(motions))} is not certified collision-free"
-        if p.goal is not None and not bool(p.goal_reached(path[-1])):
-            return "the last waypoint does not reach the goal"
-        if self.required.any():
-            seen = p.visibility.seen(path).any(axis=0)
-            lost = np.nonzero(self.required & ~seen)[0]
-            if len(lost):
-                return f"{len(lost)} inspection point(s) no longer seen (first: {int(lost[0])})"
-        return None
+    path: np.ndarray | None
+    detail: str
+    verdict: Verdict | None = None
 
 
-def _seen_any(problem: Problem, path: np.ndarray) -> np.ndarray:
-    if problem.n_points == 0:
-        return np.zeros(0, dtype=bool)
-    return problem.visibility.seen(path).any(axis=0)
+def _join(detail: str, note: str) -> str:
+    """``note`` appended to a stage's detail line."""
+    return f"{detail}; {note}" if detail else note
 
 
-# ---------------------------------------------------------------------- the NLP stage
-def _keepers(problem: Problem, path: np.ndarray, required: np.ndarray) -> dict[int, list[int]]:
-    """Waypoints that will keep seeing the required points: a greedy set cover.
+class _SmoothRun:
+    """State of one :func:`smooth` run: the acceptance rule, the best path so far, the stages.
 
-    Returns ``{waypoint index: [point indices it is responsible for]}``.
+    Raises
+    ------
+    ValueError
+        The input path is not acceptable itself (see :class:`planner.post.acceptance.AcceptanceRule`).
     """
-    if not required.any():
-        return {}
-    seen = problem.visibility.seen(path) & required
-    left = required.copy()
-    out: dict[int, list[int]] = {}
-    while left.any():
-        gain = (seen & left).sum(axis=1)
-        w = int(np.argmax(gain))
-        if gain[w] == 0:        # cannot happen: every required point is seen by some waypoint
-            break
-        pts = np.nonzero(seen[w] & left)[0]
-        out[w] = [int(i) for i in pts]
-        left[pts] = False
-    return out
 
+    def __init__(self, problem: Problem, path: np.ndarray, options: SmoothOptions,
+                 rng: np.random.Generator, t0: float) -> None:
+        self.problem, self.options, self.rng, self.t0 = problem, options, rng, t0
+        self.deadline = t0 + options.max_time_s
+        self.rule, verdict = AcceptanceRule.for_input(problem, path)
+        if not verdict.ok:
+            raise ValueError(f"cannot smooth an invalid path: {verdict.why}")
+        self.input, self.input_report = path, verdict.report
+        self.best, self.best_report = path, verdict.report
+        self.stages: list[StageReport] = []
 
-def _nlp_stage(target: _Target, path: np.ndarray, options: NlpOptions,
-               deadline: float) -> tuple[np.ndarray | None, str]:
-    """Resample, solve, re-check exactly; on failure re-solve with a doubled margin."""
-    problem = target.problem
-    arm = problem.arm
-    keep = _keepers(problem, path, target.required)
-    U = unwrap(arm, path)
-    span = float(np.abs(np.diff(U, axis=0)).max(axis=1).sum()) if len(path) > 1 else 0.0
-    knots = np.array(sorted(keep), dtype=int)
-    needed = max(math.ceil(span / options.step) + 1, len(knots) + 2)
-    n_wp = max(options.waypoint_count(needed), len(set(knots.tolist()) | {0, len(path) - 1}))
-    initial, slots = resample(arm, path, n_wp, knots)
-    all_knots = np.unique(np.concatenate(([0, len(path) - 1], knots))).astype(int)
-    slot_of = dict(zip(all_knots.tolist(), slots.tolist()))
-    keepers = tuple(sorted((slot_of[w], p) for w, pts in keep.items() for p in pts))
-    nlp, built = path_nlp(problem, n_wp, keepers, options)
-    margin = options.margin
-    guess = initial
-    notes = [f"N={n_wp}" + (f", {len(keepers)} kept views" if keepers else "")]
-    if built:
-        notes.append(f"built in {nlp.build_time_s:.2f} s")
-    for attempt in range(options.repair_attempts + 1):
-        sol = nlp.solve(guess, margin)
-        why = target.problem_with(sol.path)
-        notes.append(f"solve {attempt + 1}: {sol.iterations} it, {sol.solve_time_s:.2f} s, "
-                     f"{sol.status}" + (f", rejected ({why})" if why else ""))
-        if why is None:
-            return sol.path, "; ".join(notes)
-        if time.perf_counter() >= deadline:
-            break
-        margin *= 2.0
-        guess = sol.path if _all_waypoints_valid(problem, sol.path) else initial
-    return None, "; ".join(notes)
+    def run(self) -> tuple[np.ndarray, SmoothReport]:
+        """Run the method's stages and report."""
+        if len(self.input) >= 2:
+            self.run_stages(self.options.method)
+        report = self.report()
+        log.info("smooth (%s): cost %.1f -> %.1f (%.0f %%) in %.2f s", report.method.value,
+                 report.cost_before, report.cost_after, 100.0 * report.reduction, report.time_s)
+        return self.best, report
 
+    def run_stages(self, method: SmoothMethod) -> None:
+        """The stages of ``method``, in order; the polish runs only after a kept NLP result."""
+        o = self.options
+        if method is SmoothMethod.SHORTCUT:
+            self.stage("shortcut", partial(self.shortcut, o.shortcut))
+        if method is SmoothMethod.ALL:
+            self.stage("shortcut", partial(self.shortcut, o.pre_nlp))
+        nlp_kept = (method in (SmoothMethod.NLP, SmoothMethod.ALL) and self.time_left()
+                    and self.stage("nlp", self.nlp))
+        if nlp_kept and self.time_left():
+            self.stage("polish", partial(self.shortcut, o.polish))
+        if method is SmoothMethod.OMPL:
+            self.stage("ompl", self.ompl)
 
-def _all_waypoints_valid(problem: Problem, path: np.ndarray) -> bool:
-    return bool(problem.validity.is_valid(path).all())
+    def time_left(self) -> bool:
+        """Whether the run's deadline is still ahead."""
+        return time.perf_counter() < self.deadline
+
+    def budget(self, own_s: float) -> float:
+        """A stage's time budget (seconds): its own, cut to the time left, never below
+        :data:`MIN_STAGE_BUDGET_S`."""
+        return max(min(own_s, self.deadline - time.perf_counter()), MIN_STAGE_BUDGET_S)
+
+    def stage(self, name: str, propose: Callable[[np.ndarray], _Proposal]) -> bool:
+        """Run one stage on the best path, keep its result if acceptable and no longer, report it.
+
+        Returns whether the result was kept.
+        """
+        s0 = time.perf_counter()
+        before = self.best_report.cost
+        try:
+            proposal = propose(self.best)
+        except RuntimeError as exc:          # a solver failure must not lose the path
+            proposal = _Proposal(None, f"failed: {exc}")
+        kept, detail = self.consider(proposal)
+        self.stages.append(StageReport(name, before, self.best_report.cost,
+                                       time.perf_counter() - s0, kept, detail))
+        return kept
+
+    def consider(self, proposal: _Proposal) -> tuple[bool, str]:
+        """Make the proposed path the best one if the rule accepts it and it is no longer.
+
+        Returns whether it was kept and the stage's detail line (with why it was rejected).
+        """
+        if proposal.path is None:
+            return False, proposal.detail
+        path = np.asarray(proposal.path, dtype=float)
+        verdict = proposal.verdict if proposal.verdict is not None else self.rule.judge(path)
+        if not verdict.ok:
+            return False, _join(proposal.detail, f"rejected: {verdict.why}")
+        cost, best_cost = verdict.report.cost, self.best_report.cost
+        if cost > best_cost:
+            return False, _join(proposal.detail, f"rejected: longer ({cost:.1f} > {best_cost:.1f})")
+        self.best, self.best_report = path, verdict.report
+        return True, proposal.detail
+
+    # ------------------------------------------------------------------ stages
+    def shortcut(self, options: ShortcutOptions, path: np.ndarray) -> _Proposal:
+        """A shortcut pass with ``options``, its time budget cut to the run's."""
+        local = dataclasses.replace(options, max_time_s=self.budget(options.max_time_s))
+        out, st = shortcut_path(self.problem, path, local, self.rng)
+        return _Proposal(out, f"{st.rounds} rounds, {st.accepted} edits, {st.motions_checked} motions checked")
+
+    def nlp(self, path: np.ndarray) -> _Proposal:
+        """The NLP stage (:func:`planner.post.nlp_stage.run_nlp_stage`)."""
+        result = run_nlp_stage(self.rule, path, self.options.nlp, self.deadline)
+        return _Proposal(result.path, result.detail, result.verdict)
+
+    def ompl(self, path: np.ndarray) -> _Proposal:
+        """OMPL's ``PathSimplifier`` (OMPL is imported here, only when this stage runs)."""
+        from planner.motion.ompl_backend import simplify_ompl
+
+        o = self.options
+        out = simplify_ompl(self.problem, path, o.ompl_method, self.budget(o.ompl_time_s), self.rng)
+        return _Proposal(out, o.ompl_method.value)
+
+    # ------------------------------------------------------------------ report
+    def report(self) -> SmoothReport:
+        """What the run did so far."""
+        before, after = self.input_report, self.best_report
+        return SmoothReport(
+            method=self.options.method,
+            cost_before=before.cost,
+            cost_after=after.cost,
+            coverage_before=before.coverage,
+            coverage_after=after.coverage,
+            goal_reached=after.goal_reached,
+            waypoints_before=len(self.input),
+            waypoints_after=len(self.best),
+            stages=tuple(self.stages),
+            time_s=time.perf_counter() - self.t0,
+        )
 
 
 # ---------------------------------------------------------------------- entry point
@@ -338,86 +383,8 @@ def smooth(problem: Problem, path: np.ndarray, options: SmoothOptions | None = N
     options = options if options is not None else SmoothOptions()
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
-    deadline = t0 + options.max_time_s
-    arm = problem.arm
-    path = arm.check_config_shape(np.array(path, dtype=float))
-    target = _Target(problem, np.asarray(problem.start, dtype=float), _seen_any(problem, path))
-    why = target.problem_with(path)
-    if why is not None:
-        raise ValueError(f"cannot smooth an invalid path: {why}")
-    cost0 = path_cost(arm, path, Metric.JOINTS)
-    best, best_cost = path, cost0
-    stages: list[StageReport] = []
-
-    def run(name: str, fn: Any) -> None:
-        nonlocal best, best_cost
-        s0 = time.perf_counter()
-        try:
-            out, detail = fn(best)
-        except RuntimeError as exc:          # a solver failure must not lose the path
-            out, detail = None, f"failed: {exc}"
-        kept = False
-        if out is not None:
-            out = np.asarray(out, dtype=float)
-            why = target.problem_with(out)
-            cost = path_cost(arm, out, Metric.JOINTS) if why is None else math.inf
-            if why is not None:
-                detail = f"{detail}; rejected: {why}" if detail else f"rejected: {why}"
-            elif cost > best_cost:
-                detail = f"{detail}; rejected: longer ({cost:.1f} > {best_cost:.1f})"
-            else:
-                kept = True
-        before = best_cost
-        if kept:
-            best, best_cost = out, cost
-        stages.append(StageReport(name, before, best_cost, time.perf_counter() - s0, kept, detail))
-
-    def budget(own: float) -> float:
-        return max(min(own, deadline - time.perf_counter()), 1e-3)
-
-    def shortcut_fn(opts: ShortcutOptions) -> Any:
-        def fn(p: np.ndarray) -> tuple[np.ndarray, str]:
-            local = dataclasses.replace(opts, max_time_s=budget(opts.max_time_s))
-            out, st = shortcut_path(problem, p, local, rng)
-            return out, f"{st.rounds} rounds, {st.accepted} edits, {st.motions_checked} motions checked"
-        return fn
-
-    def nlp_fn(p: np.ndarray) -> tuple[np.ndarray | None, str]:
-        return _nlp_stage(target, p, options.nlp, deadline)
-
-    def ompl_fn(p: np.ndarray) -> tuple[np.ndarray, str]:
-        from planner.motion.ompl_backend import simplify_ompl
-
-        out = simplify_ompl(problem, p, options.ompl_method, budget(options.ompl_time_s), rng)
-        return out, options.ompl_method.value
-
-    method = options.method
-    if len(path) >= 2:
-        if method is SmoothMethod.SHORTCUT:
-            run("shortcut", shortcut_fn(options.shortcut))
-        if method is SmoothMethod.ALL:
-            run("shortcut", shortcut_fn(options.pre_nlp))
-        if method in (SmoothMethod.NLP, SmoothMethod.ALL) and time.perf_counter() < deadline:
-            run("nlp", nlp_fn)
-            if stages[-1].kept and time.perf_counter() < deadline:
-                run("polish", shortcut_fn(options.polish))
-        if method is SmoothMethod.OMPL:
-            run("ompl", ompl_fn)
-    report = SmoothReport(
-        method=method,
-        cost_before=cost0,
-        cost_after=best_cost,
-        coverage_before=float(target.required.mean()) if problem.n_points else None,
-        coverage_after=float(_seen_any(problem, best).mean()) if problem.n_points else None,
-        goal_reached=None if problem.goal is None else bool(problem.goal_reached(best[-1])),
-        waypoints_before=len(path),
-        waypoints_after=len(best),
-        stages=tuple(stages),
-        time_s=time.perf_counter() - t0,
-    )
-    log.info("smooth (%s): cost %.1f -> %.1f (%.0f %%) in %.2f s", method.value, cost0, best_cost,
-             100.0 * report.reduction, report.time_s)
-    return best, report
+    path = problem.arm.check_config_shape(np.array(path, dtype=float))
+    return _SmoothRun(problem, path, options, rng, t0).run()
 
 
 __all__ = ["SmoothMethod", "SmoothOptions", "SmoothReport", "StageReport", "smooth"]

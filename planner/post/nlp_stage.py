@@ -1,0 +1,159 @@
+"""The NLP stage of smoothing: pose a path to :class:`planner.post.path_nlp.PathNlp`, solve, repair.
+
+The path is resampled to the NLP's waypoint count, keeping exactly the waypoints chosen to keep
+seeing the inspection points (a greedy set cover of the points the input saw). Every solution is
+judged by the run's :class:`planner.post.acceptance.AcceptanceRule`; a rejected one is solved
+again with the obstacle margin grown, from the solution when its waypoints are valid, else from
+the resampled path.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.problem import Problem
+from planner.post.acceptance import AcceptanceRule, Verdict
+from planner.post.path_nlp import NlpOptions, NlpSolution, path_nlp, resample, unwrap
+
+#: Factor by which each repair solve grows the obstacle margin (dimensionless).
+REPAIR_MARGIN_GROWTH = 2.0
+
+
+@dataclass(frozen=True)
+class NlpPose:
+    """A path posed to the NLP.
+
+    Attributes
+    ----------
+    initial
+        The resampled path ``(N, n)`` (radians): the initial guess, and the NLP's start.
+    keepers
+        ``(waypoint index in initial, inspection point index)``: that waypoint keeps seeing
+        that point.
+    """
+
+    initial: np.ndarray
+    keepers: tuple[tuple[int, int], ...]
+
+    @property
+    def n_waypoints(self) -> int:
+        """The NLP's waypoint count ``N``."""
+        return len(self.initial)
+
+
+@dataclass(frozen=True)
+class NlpStageResult:
+    """What :func:`run_nlp_stage` produced.
+
+    Attributes
+    ----------
+    path
+        The accepted solution ``(N, n)`` (radians), or ``None`` when every solve was rejected.
+    verdict
+        The acceptance rule's verdict on ``path`` (``None`` without a path).
+    detail
+        One line on the waypoint count, the build and every solve.
+    """
+
+    path: np.ndarray | None
+    verdict: Verdict | None
+    detail: str
+
+
+def keeper_views(problem: Problem, path: np.ndarray, required: np.ndarray) -> dict[int, list[int]]:
+    """Waypoints that will keep seeing the required points: a greedy set cover.
+
+    Parameters
+    ----------
+    problem
+        Supplies the visibility model.
+    path
+        Waypoints ``(N, n)`` (radians) that see every required point.
+    required
+        Boolean mask ``(P,)`` of the points to keep seeing.
+
+    Returns
+    -------
+    dict
+        ``{waypoint index: [point indices it is responsible for]}``.
+    """
+    if not required.any():
+        return {}
+    seen = problem.visibility.seen(path) & required
+    left = required.copy()
+    out: dict[int, list[int]] = {}
+    while left.any():
+        gain = (seen & left).sum(axis=1)
+        w = int(np.argmax(gain))
+        if gain[w] == 0:        # cannot happen: every required point is seen by some waypoint
+            break
+        pts = np.nonzero(seen[w] & left)[0]
+        out[w] = [int(i) for i in pts]
+        left[pts] = False
+    return out
+
+
+def pose(problem: Problem, path: np.ndarray, required: np.ndarray, options: NlpOptions) -> NlpPose:
+    """Resample ``path`` ``(M, n)`` (radians) for the NLP, keeping the waypoints that keep the
+    ``required`` points (boolean mask ``(P,)``) in view as keepers."""
+    arm = problem.arm
+    keep = keeper_views(problem, path, required)
+    U = unwrap(arm, path)
+    span = float(np.abs(np.diff(U, axis=0)).max(axis=1).sum()) if len(path) > 1 else 0.0
+    knots = np.array(sorted(keep), dtype=int)
+    needed = max(math.ceil(span / options.step) + 1, len(knots) + 2)     # the knots and both ends
+    n_wp = max(options.waypoint_count(needed), len(set(knots.tolist()) | {0, len(path) - 1}))
+    initial, slots = resample(arm, path, n_wp, knots)
+    all_knots = np.unique(np.concatenate(([0, len(path) - 1], knots))).astype(int)
+    slot_of = dict(zip(all_knots.tolist(), slots.tolist()))
+    keepers = tuple(sorted((slot_of[w], p) for w, pts in keep.items() for p in pts))
+    return NlpPose(initial, keepers)
+
+
+def run_nlp_stage(rule: AcceptanceRule, path: np.ndarray, options: NlpOptions,
+                  deadline: float) -> NlpStageResult:
+    """Pose, solve, judge; on rejection re-solve with a grown margin until the repairs or the
+    time run out.
+
+    Parameters
+    ----------
+    rule
+        Judges every solution (and supplies the problem and the points to keep).
+    path
+        Waypoints ``(M, n)`` (radians) of an acceptable path.
+    options
+        NLP options, including the number of repair solves.
+    deadline
+        ``time.perf_counter()`` value (seconds) after which no repair solve starts.
+    """
+    problem = rule.problem
+    posed = pose(problem, path, rule.required_mask, options)
+    nlp, built = path_nlp(problem, posed.n_waypoints, posed.keepers, options)
+    notes = [f"N={posed.n_waypoints}" + (f", {len(posed.keepers)} kept views" if posed.keepers else "")]
+    if built:
+        notes.append(f"built in {nlp.build_time_s:.2f} s")
+    margin, guess = options.margin, posed.initial
+    for attempt in range(options.repair_attempts + 1):
+        sol = nlp.solve(guess, margin)
+        verdict = rule.judge(sol.path)
+        notes.append(_solve_note(attempt, sol, verdict))
+        if verdict.ok:
+            return NlpStageResult(sol.path, verdict, "; ".join(notes))
+        if time.perf_counter() >= deadline:
+            break
+        margin *= REPAIR_MARGIN_GROWTH
+        guess = sol.path if bool(problem.validity.is_valid(sol.path).all()) else posed.initial
+    return NlpStageResult(None, None, "; ".join(notes))
+
+
+def _solve_note(attempt: int, sol: NlpSolution, verdict: Verdict) -> str:
+    """One solve in the stage's detail line."""
+    note = f"solve {attempt + 1}: {sol.iterations} it, {sol.solve_time_s:.2f} s, {sol.status}"
+    return note if verdict.ok else f"{note}, rejected ({verdict.why})"
+
+
+__all__ = ["NlpPose", "NlpStageResult", "keeper_views", "pose", "run_nlp_stage"]
