@@ -48,12 +48,14 @@ def test_bitset_round_trip():
     assert b.bit_count() == 6
 
 
+@pytest.mark.slow
 def test_full_coverage_room(room):
     res = plan_inspection(room, InspectionOptions(max_iterations=4000, max_time_s=300), np.random.default_rng(3))
     assert res.solved, res.reason
     assert _recheck(room, res).coverage == 1.0
 
 
+@pytest.mark.slow
 def test_same_seed_same_path(room):
     opts = InspectionOptions(max_iterations=150, max_time_s=300)
     a = plan_inspection(room, opts, np.random.default_rng(3))
@@ -79,6 +81,7 @@ def test_iteration_budget_is_respected_and_best_path_returned(room):
     _recheck(room, res)
 
 
+@pytest.mark.slow
 def test_rounds_restart_and_concatenate(room):
     with_rounds = plan_inspection(room, InspectionOptions(round_iterations=30, max_iterations=600, max_time_s=300),
                                   np.random.default_rng(2))
@@ -89,6 +92,7 @@ def test_rounds_restart_and_concatenate(room):
     assert no_rounds.extra["rounds"] == 1
 
 
+@pytest.mark.slow
 def test_stall_reset_restarts_the_tree(room):
     res = plan_inspection(room, InspectionOptions(stall_reset_iterations=5, round_iterations=None,
                                                   max_iterations=200, max_time_s=300), np.random.default_rng(0))
@@ -96,6 +100,7 @@ def test_stall_reset_restarts_the_tree(room):
     _recheck(room, res)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", [Rewire.V1, Rewire.V2])
 def test_rewiring_keeps_tree_bookkeeping_exact(room, variant):
     """After rewiring, every vertex's seen set and cost equal those recomputed along its tree path."""
@@ -129,6 +134,7 @@ def test_rewiring_keeps_tree_bookkeeping_exact(room, variant):
     assert (tree.count[tree.best], tree.cost[tree.best]) == (tree.count[best], pytest.approx(tree.cost[best]))
 
 
+@pytest.mark.slow
 def test_rewired_plan_is_valid(room):
     res = plan_inspection(room, InspectionOptions(rewire=Rewire.V2, max_iterations=400, max_time_s=300),
                           np.random.default_rng(4))

@@ -69,6 +69,7 @@ def test_cover_reaches_the_needed_count(room):
         running |= cand.seen[c]
 
 
+@pytest.mark.slow
 def test_full_coverage_room_checked_independently(room):
     res = plan_viewpoint_tour(room, TourOptions(improve_rounds=0, **SLOW_OK), np.random.default_rng(0))
     assert res.solved, res.reason
@@ -79,6 +80,7 @@ def test_full_coverage_room_checked_independently(room):
     assert res.cost <= res.extra["raw_cost"] + 1e-9  # post-processing never lengthens
 
 
+@pytest.mark.slow
 def test_partial_coverage_and_reproducibility(room):
     opts = TourOptions(coverage=0.5, improve_rounds=0, **SLOW_OK)
     a = plan_viewpoint_tour(room, opts, np.random.default_rng(2))

@@ -120,6 +120,7 @@ def smoothed(room_motion, rrt_paths):
 # ---------------------------------------------------------------------- motion paths
 @pytest.mark.parametrize(("method", "k"), [(SmoothMethod.SHORTCUT, 0), (SmoothMethod.SHORTCUT, 1),
                                            (SmoothMethod.ALL, 0), (SmoothMethod.ALL, 1)])
+@pytest.mark.slow
 def test_rrt_paths_get_shorter_and_stay_valid(room_motion, rrt_paths, smoothed, method, k):
     path = rrt_paths[k]
     out, report = smoothed(method, k)
@@ -140,6 +141,7 @@ def test_nlp_adds_to_the_shortcut(room_motion, smoothed):
         assert path_cost(room_motion.arm, best) < 0.9 * path_cost(room_motion.arm, short)
 
 
+@pytest.mark.slow
 def test_nlp_method_shortens_a_shortcut_path(room_motion, smoothed):
     short, _ = smoothed(SmoothMethod.SHORTCUT, 0)
     out, report = smooth(room_motion, short, opts(SmoothMethod.NLP), np.random.default_rng(0))
@@ -186,6 +188,7 @@ def test_partial_shortcuts_straighten_one_joint(open_world):
     assert path_cost(p.arm, out) < path_cost(p.arm, straight)
 
 
+@pytest.mark.slow
 def test_same_seed_same_result(room_motion, rrt_paths, smoothed):
     again, _ = smooth(room_motion, rrt_paths[1], opts(SmoothMethod.ALL), np.random.default_rng(1))
     np.testing.assert_array_equal(again, smoothed(SmoothMethod.ALL, 1)[0])
@@ -238,6 +241,7 @@ def test_the_only_waypoint_seeing_a_point_is_kept(open_world):
         assert report.reduction > 0.2
 
 
+@pytest.mark.slow
 def test_full_coverage_path_keeps_all_points_shortcut(full_coverage):
     problem, path = full_coverage
     out, report = smooth(problem, path, opts("shortcut"), np.random.default_rng(0))
@@ -246,6 +250,7 @@ def test_full_coverage_path_keeps_all_points_shortcut(full_coverage):
     assert report.reduction >= 0.6       # issue 7 target on full-coverage paths
 
 
+@pytest.mark.slow
 def test_full_coverage_subset_keeps_points_through_the_nlp(full_coverage):
     """The NLP keeps the views of its kept waypoints (six of the points, to keep the test fast)."""
     problem, path = full_coverage
@@ -329,6 +334,7 @@ def test_cli_rejects_an_invalid_path(tmp_path, problems_dir, capsys):
     assert not (tmp_path / "o.json").exists()
 
 
+@pytest.mark.slow
 def test_cli_plan_smooths_by_default(tmp_path, problems_dir, room_motion):
     room = str(problems_dir / "room_motion.json")
     raw, smoothed = tmp_path / "raw.json", tmp_path / "smooth.json"
