@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.core.arm import Arm
-from planner.core.metrics import Metric, interpolate, path_cost
+from planner.core.metrics import interpolate
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Tree
 from planner.files.atomic import atomic_output
@@ -503,12 +503,12 @@ def add_legend(ax: Axes, problem: Problem, states: np.ndarray | None = None, nco
 def plan_title(problem: Problem, result: PlanResult, coverage: float | None) -> str:
     """One-line figure title: problem, planner, outcome, cost, time (and coverage).
 
-    The cost is recomputed from the path (joints metric), not taken from the planner.
+    The cost is recomputed from the path (the problem's cost metric), not taken from the planner.
     """
     parts = [f"{problem.name}: {result.planner or 'planner'}", result.status.value]
     if len(result.path) > 1:
-        cost = path_cost(problem.arm, result.path, Metric.JOINTS)
-        parts.append(f"cost {cost:.0f}" if cost >= 1000 else f"cost {cost:.4g}")
+        cost = problem.path_cost(result.path)
+        parts.append((f"cost {cost:.0f}" if cost >= 1000 else f"cost {cost:.4g}") + f" ({problem.cost_metric.value})")
     parts.append(f"{result.time_s:.2f} s")
     if coverage is not None:
         parts.append(f"coverage {coverage:.0%}")

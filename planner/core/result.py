@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.core.metrics import Metric
+
 
 class Status(str, Enum):
     """How a planning run ended."""
@@ -46,7 +48,7 @@ class PlanResult:
     status
         How the run ended.
     cost
-        Joints-metric length of ``path`` (workspace units); ``inf`` without a path.
+        Length of ``path`` in :attr:`cost_metric` (the problem's); ``inf`` without a path.
     iterations
         Planner iterations used.
     time_s
@@ -66,7 +68,9 @@ class PlanResult:
     trees
         Search trees for pictures (may be empty).
     extra
-        Planner-specific JSON-ready figures (e.g. per-stage times).
+        Planner-specific JSON-ready figures (e.g. per-stage times, the anytime ``progress``).
+    cost_metric
+        The metric of :attr:`cost`.
     """
 
     path: np.ndarray
@@ -82,6 +86,7 @@ class PlanResult:
     options: dict[str, Any] = field(default_factory=dict)
     trees: tuple[Tree, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    cost_metric: Metric = Metric.JOINTS
 
     @property
     def solved(self) -> bool:

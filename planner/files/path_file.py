@@ -110,7 +110,7 @@ def _check(src: str, field: str, arr: np.ndarray, n_joints: int) -> np.ndarray:
 def path_file_data(result: PlanResult, seed: int | None = None) -> dict[str, Any]:
     """The path-file JSON object of a planning result.
 
-    Fields: ``configs``, ``cost`` (joints metric; ``null`` without a path), ``coverage``,
+    Fields: ``configs``, ``cost`` (in ``cost_metric``, the problem's; ``null`` without a path), ``coverage``,
     ``seen``, ``status``, ``time_s``, ``seed``, ``planner`` (``name`` plus every option),
     ``iterations``, ``tree_size``, ``reason``, for inspection planners ``new_seen`` (per waypoint,
     the indices of the points first seen there) and, when the planner reports any, ``extra``.
@@ -119,6 +119,7 @@ def path_file_data(result: PlanResult, seed: int | None = None) -> dict[str, Any
     data: dict[str, Any] = {
         "configs": np.asarray(result.path, dtype=float).tolist(),
         "cost": result.cost,
+        "cost_metric": result.cost_metric.value,
         "coverage": result.coverage,
         "seen": [int(i) for i in result.seen],
         "status": result.status.value,

@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 
 from planner.core.budget import Deadline
-from planner.core.metrics import Metric, path_cost
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status, Tree
 
@@ -53,7 +52,7 @@ def build_result(problem: Problem, planner: str, options: Any, *, status: Status
     Parameters
     ----------
     problem
-        The problem planned on (its arm prices the path).
+        The problem planned on (prices the path in its cost metric).
     planner, options
         The planner's name and options (recorded with :func:`options_record`).
     status, reason
@@ -70,7 +69,7 @@ def build_result(problem: Problem, planner: str, options: Any, *, status: Status
     """
     arm = problem.arm
     path = np.zeros((0, arm.n_joints)) if path is None else np.asarray(path, dtype=float)
-    cost = path_cost(arm, path, Metric.JOINTS) if len(path) else math.inf
+    cost = problem.path_cost(path) if len(path) else math.inf
     extra = dict(extra or {})
     coverage, seen = None, ()
     if inspection:
@@ -83,7 +82,8 @@ def build_result(problem: Problem, planner: str, options: Any, *, status: Status
     return PlanResult(path=path, status=status, cost=cost, iterations=iterations,
                       time_s=time.perf_counter() - started if time_s is None else time_s,
                       tree_size=tree_size, reason=reason, coverage=coverage, seen=seen, planner=planner,
-                      options=options_record(options), trees=trees, extra=extra)
+                      options=options_record(options), trees=trees, extra=extra,
+                      cost_metric=problem.cost_metric)
 
 
 def failed_result(problem: Problem, planner: str, options: Any, reason: str, started: float) -> PlanResult:
