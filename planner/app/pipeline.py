@@ -21,6 +21,7 @@ from planner.app.registry import (
     PlannerKind,
     run_planner,
 )
+from planner.core.budget import Deadline
 from planner.core.pathcheck import PathReport, check_path
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
@@ -33,6 +34,11 @@ if TYPE_CHECKING:
 PlannerFn = Callable[[Problem, str, Mapping[str, Any], int], PlanResult]
 #: Coverage a checked path may fall short of its target by and still count (a float round-off).
 COVERAGE_TOLERANCE = 1e-9
+#: Share of the time left that planning may use when post-processing follows; post-processing
+#: gets the rest, plus whatever planning leaves unused (dimensionless).
+PLAN_SHARE = 0.7
+#: Shortest post-processing budget (seconds) when a deadline is nearly used up.
+MIN_POST_S = 0.05
 
 
 def default_kind(problem: Problem, coverage_given: bool = False) -> PlannerKind:
@@ -90,6 +96,15 @@ class Outcome:
         return self.check.valid and self.check.goal_reached is not False and coverage_ok
 
     @property
+    def budget_hit(self) -> str | None:
+        """``"time"`` when a time cap cut the planner's or the post-processing's work short (the
+        result then depends on machine speed), else ``None``."""
+        hit = self.result.extra.get("budget_hit")
+        if hit is None and self.smoothing is not None:
+            hit = getattr(self.smoothing, "budget_hit", None)
+        return hit
+
+    @property
     def agrees(self) -> bool:
         """Whether the planner's claim (solved or not) matches the checker's verdict."""
         return (self.result.status is Status.SOLVED) == self.success
@@ -98,6 +113,8 @@ class Outcome:
         """The path-file JSON object (see :func:`planner.files.path_file.path_file_data`), with the
         raw cost and the post-processing report when it ran."""
         data = path_file_data(self.result, self.seed)
+        if self.budget_hit is not None:
+            data["budget_hit"] = self.budget_hit
         if self.smoothing is not None:
             data.update(raw_cost=self.raw_cost, smooth_time_s=self.smoothing.time_s,
                         smoothing=self.smoothing.to_dict(timings=False))
@@ -105,13 +122,17 @@ class Outcome:
 
 
 def post_process(problem: Problem, result: PlanResult, method: SmoothMethod, seed: int,
-                 max_time_s: float | None = None) -> tuple[PlanResult, SmoothReport]:
-    """``result`` with its path post-processed by ``method`` (seeded by ``seed``); coverage, seen
-    points and ``new_seen`` are recomputed for the new waypoints."""
+                 max_time_s: float | None = None,
+                 deadline: Deadline | None = None) -> tuple[PlanResult, SmoothReport]:
+    """``result`` with its path post-processed by ``method`` (seeded by ``seed``, within
+    ``deadline``); coverage, seen points and ``new_seen`` are recomputed for the new waypoints."""
     from planner.post.smoothing import SmoothOptions, smooth
 
     options = SmoothOptions(method=method) if max_time_s is None else SmoothOptions(method=method,
                                                                                      max_time_s=max_time_s)
+    if deadline is not None:  # TODO(post deadline): hand the deadline itself down once smooth takes it
+        options = dataclasses.replace(options, max_time_s=max(MIN_POST_S, min(options.max_time_s,
+                                                                               deadline.remaining())))
     path, report = smooth(problem, result.path, options, rng=np.random.default_rng(seed))
     if not problem.n_points:
         return dataclasses.replace(result, path=path, cost=report.cost_after), report
@@ -127,7 +148,7 @@ def post_process(problem: Problem, result: PlanResult, method: SmoothMethod, see
 
 def plan(problem: Problem, kind: PlannerKind | str | None = None, options: Mapping[str, Any] | None = None,
          seed: int = 0, post: SmoothMethod | str | None = "all", post_time_s: float | None = None,
-         planner_fn: PlannerFn = run_planner) -> Outcome:
+         planner_fn: PlannerFn = run_planner, deadline: Deadline | None = None) -> Outcome:
     """Plan, post-process and re-check: the library form of ``planner plan``.
 
     Parameters
@@ -146,6 +167,10 @@ def plan(problem: Problem, kind: PlannerKind | str | None = None, options: Mappi
         Budget of the post-processing (seconds); ``None`` keeps its default.
     planner_fn
         The planner call (default :func:`run_planner`; tests and experiments may pass their own).
+    deadline
+        One budget for the whole call: planning gets :data:`PLAN_SHARE` of it when
+        post-processing follows, post-processing the rest. Cancelling it (a signal) stops both;
+        the result is then the best path so far with status ``interrupted``.
 
     Raises
     ------
@@ -155,12 +180,20 @@ def plan(problem: Problem, kind: PlannerKind | str | None = None, options: Mappi
     options = dict(options or {})
     if kind is None:
         kind = default_kind(problem, options.get("coverage") is not None)
-    result = planner_fn(problem, kind.value if isinstance(kind, PlannerKind) else str(kind), options, seed)
+    name = kind.value if isinstance(kind, PlannerKind) else str(kind)
+    if deadline is None:
+        result = planner_fn(problem, name, options, seed)
+    else:
+        share = deadline.fraction(PLAN_SHARE) if post is not None else deadline
+        result = planner_fn(problem, name, options, seed, deadline=share)
     raw_cost, report = result.cost, None
-    if post is not None and len(result.path) >= 2:
+    if post is not None and len(result.path) >= 2 and not (deadline is not None and deadline.expired()):
         from planner.post.smoothing import SmoothMethod
 
-        result, report = post_process(problem, result, SmoothMethod(post), seed, post_time_s)
+        result, report = post_process(problem, result, SmoothMethod(post), seed, post_time_s, deadline)
+    if deadline is not None and deadline.cancelled is not None:
+        result = dataclasses.replace(result, status=Status.INTERRUPTED, reason=f"{deadline.cancelled}; "
+                                     f"the best path so far ({result.reason})")
     check = check_path(problem, np.asarray(result.path, dtype=float)) if len(result.path) else None
     return Outcome(result=result, raw_cost=raw_cost, smoothing=report, check=check,
                    target=target_coverage(problem, options), seed=seed)

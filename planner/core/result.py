@@ -20,6 +20,8 @@ class Status(str, Enum):
     TIMEOUT = "timeout"
     #: The planner gave up for another reason (see ``reason``).
     FAILED = "failed"
+    #: The user stopped the run (a signal); the path is the best found until then.
+    INTERRUPTED = "interrupted"
 
 
 @dataclass(frozen=True, eq=False)

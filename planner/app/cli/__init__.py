@@ -10,12 +10,18 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
+import traceback
 from collections.abc import Sequence
 
 from planner.app.cli import bench, check, info, plan, smooth, viewpoint
-from planner.app.cli.common import EXIT_INPUT, Parser
+from planner.app.cli.common import EXIT_INPUT, EXIT_INVALID, Parser
+from planner.app.cli.session import SIGNAL_EXIT_BASE
 from planner.files.errors import InputError
+
+#: ``-v`` count from which errors show their traceback.
+DEBUG_VERBOSITY = 2
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,7 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``planner`` console script; returns the exit status."""
+    """Entry point of the ``planner`` console script; returns the exit status.
+
+    Bad input is one line naming the file and field (exit 2). Any other error is a bug: one line
+    naming the command, exit 1; ``-vv`` shows the traceback.
+    """
     # IPOPT's bundled OpenMP runs two threads, which is slower here for our small NLPs
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     parser = build_parser()
@@ -44,7 +54,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("planner: interrupted", file=sys.stderr)
-        return 130
+        return SIGNAL_EXIT_BASE + signal.SIGINT
+    except Exception as exc:  # a bug: say so in one line, the traceback only when asked
+        if args.verbose >= DEBUG_VERBOSITY:
+            traceback.print_exc()
+        print(f"planner {args.command}: internal error: {type(exc).__name__}: {exc} "
+              f"(please report this; -vv shows the traceback)", file=sys.stderr)
+        return EXIT_INVALID
 
 
 if __name__ == "__main__":  # pragma: no cover

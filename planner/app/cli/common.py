@@ -1,8 +1,10 @@
-"""What every subcommand shares: exit statuses, the parser class, small formatting helpers."""
+"""What every subcommand shares: exit statuses, the parser class, output checks, formatting."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +37,53 @@ def short_list(items: list[int], limit: int = 12) -> str:
     return f"[{shown}{', ...' if len(items) > limit else ''}]"
 
 
-
 def same_file(a: str, b: str) -> bool:
     """Whether two paths name the same file (also when neither exists yet)."""
     pa, pb = Path(a), Path(b)
     if pa.exists() and pb.exists():
         return pa.samefile(pb)
     return pa.resolve() == pb.resolve()
+
+
+def check_writable(path: str | Path | None, flag: str) -> None:
+    """Refuse an output that cannot be written, before any work starts.
+
+    The output may exist (it is then replaced atomically) but must not be a folder; its folder
+    may be missing if it can be created: the nearest existing ancestor must be a folder in which
+    a file can be made (tried with a temporary file, removed at once: permissions alone do not
+    tell, e.g. for root or on a read-only file system).
+
+    Raises
+    ------
+    InputError
+        Naming the output and ``flag`` (e.g. ``-o``).
+    """
+    from planner.files.errors import InputError
+
+    if path is None:
+        return
+    out = Path(path)
+    if out.is_dir():
+        raise InputError(out, flag, "is a folder, not a file")
+    if out.exists() and not os.access(out, os.W_OK):
+        raise InputError(out, flag, "exists and is not writable")
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(out, flag, f"cannot create its folder: {parent} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise InputError(out, flag, f"cannot write in {parent} ({exc.strerror or exc})") from None
+
+
+def check_writable_folder(path: str | Path, flag: str) -> None:
+    """Like :func:`check_writable` for an output folder (it may exist, as a folder)."""
+    from planner.files.errors import InputError
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(out, flag, "exists and is not a folder")
+    check_writable(out / ".planner-write-test", flag)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from typing import Any
 
-from planner.app.cli.common import EXIT_INVALID, EXIT_OK, same_file
+from planner.app.cli.common import COST_DIGITS, COST_UNIT, EXIT_INVALID, EXIT_OK, check_writable, same_file
+from planner.app.cli.session import StopOnSignal, command_deadline
 from planner.app.pipeline import Outcome, default_kind, plan
 from planner.app.registry import PlannerKind, make_options, option_names
 from planner.core.metrics import Metric
@@ -27,13 +29,29 @@ _PLAN_FLAGS = {"time_limit": "max_time_s", "max_iterations": "max_iterations", "
                "coverage": "coverage"}
 
 
-def _check_outputs(args: argparse.Namespace) -> None:
-    """Refuse outputs that would overwrite the problem file, and a negative seed."""
+#: Seconds of a ``--time-limit`` kept for writing the path file, a picture, an animation.
+PATH_FILE_RESERVE_S = 0.1
+PLOT_RESERVE_S = 1.0
+GIF_RESERVE_S = 2.0
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Refuse, before any work: outputs that would overwrite the problem file or cannot be
+    written, a negative seed, a time limit that is not a positive number of seconds."""
     for flag, out in (("-o", args.output), ("--plot", args.plot), ("--gif", args.gif)):
         if out is not None and same_file(out, args.problem):
             raise InputError(out, flag, "refusing to overwrite the problem file")
+        check_writable(out, flag)
     if args.seed < 0:
         raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
+    if args.time_limit is not None and not (args.time_limit > 0.0 and math.isfinite(args.time_limit)):
+        raise InputError("command line", "--time-limit", f"must be a positive number of seconds, got {args.time_limit}")
+
+
+def _reserve_s(args: argparse.Namespace) -> float:
+    """Seconds of the time limit kept for writing the outputs asked for."""
+    return (PATH_FILE_RESERVE_S + PLOT_RESERVE_S * (args.plot is not None)
+            + GIF_RESERVE_S * (args.gif is not None))
 
 
 def _planner(args: argparse.Namespace, problem: Problem) -> PlannerKind:
@@ -74,9 +92,14 @@ def _summary(kind: PlannerKind, out: Outcome) -> list[str]:
              f"{result.iterations} iterations", f"{result.tree_size} vertices"]
     if not len(result.path):
         return [*parts, result.reason]
-    parts += [f"{len(result.path)} waypoints", f"cost {result.cost:.1f} (joints)"]
+    metric = result.cost_metric
+    digits, unit = COST_DIGITS[metric], COST_UNIT[metric]
+    parts.append(f"{len(result.path)} waypoints")
+    if result.coverage is not None:
+        parts.append(f"coverage {result.coverage:.3f}")
+    parts.append(f"cost {result.cost:.{digits}f}{unit} ({metric.value})")
     if out.smoothing is not None:
-        parts.append(f"raw cost {out.raw_cost:.1f}, smoothed in {out.smoothing.time_s:.2f} s")
+        parts.append(f"raw cost {out.raw_cost:.{digits}f}{unit}, smoothed in {out.smoothing.time_s:.2f} s")
     return parts
 
 
@@ -95,18 +118,29 @@ def _pictures(args: argparse.Namespace, problem: Problem, result: PlanResult) ->
 def run(args: argparse.Namespace) -> int:
     """``planner plan PROBLEM``: plan, post-process and re-check (:func:`planner.app.pipeline.plan`),
     print one line, write the path file and pictures."""
-    _check_outputs(args)
+    _check_arguments(args)
     problem = load_problem(args.problem)
+    if args.cost is not None:
+        problem = problem.with_cost(args.cost)
     kind = _planner(args, problem)
     options = _options(args, kind)
-    out = plan(problem, kind, options, args.seed, post=None if args.no_smooth else args.smooth_method)
-    parts = _summary(kind, out)
-    if args.output is not None:
-        write_json_atomic(args.output, out.path_file())
-        parts.append(f"-> {args.output}")
-    print(", ".join(parts))
-    if args.plot is not None or args.gif is not None:
-        _pictures(args, problem, out.result)
+    deadline = command_deadline(args.time_limit, _reserve_s(args))
+    with StopOnSignal(deadline) as stop:
+        out = plan(problem, kind, options, args.seed, post=None if args.no_smooth else args.smooth_method,
+                   deadline=deadline)
+        parts = _summary(kind, out)
+        if args.output is not None:
+            write_json_atomic(args.output, out.path_file())
+            parts.append(f"-> {args.output}")
+        print(", ".join(parts))
+        if out.budget_hit is not None:
+            log.warning("the %s limit cut the work short: another run with the same seed may differ "
+                        "(give iteration budgets, or a longer --time-limit, for a reproducible result)",
+                        out.budget_hit)
+        if stop.signum is None and (args.plot is not None or args.gif is not None):
+            _pictures(args, problem, out.result)
+    if stop.exit_status is not None:
+        return stop.exit_status
     return EXIT_OK if out.result.solved else EXIT_INVALID
 
 
@@ -133,7 +167,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--goal-mode", choices=[g.value for g in GoalMode],
                    help="position: end effector within tolerance (default); config: the goal configuration")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0); the same seed gives the same path")
-    p.add_argument("--time-limit", type=float, metavar="S", help="planning time budget, seconds (default 10)")
+    p.add_argument("--time-limit", type=float, metavar="S",
+                   help="time budget of the whole command, seconds: planning, post-processing and writing "
+                   "(default: the planner's own budget, 10 s for most, and no cap on the rest)")
+    p.add_argument("--cost", choices=[m.value for m in Metric],
+                   help="the cost every stage optimises and reports (default: the problem's `cost`, else joints)")
     p.add_argument("--max-iterations", type=int, metavar="N", help="planning iteration budget")
     p.add_argument("-o", "--output", metavar="PATH.json", help="write the path file here (atomically)")
     p.add_argument("--no-smooth", action="store_true",

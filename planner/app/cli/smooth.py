@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from planner.app.cli.common import EXIT_INVALID, EXIT_OK, same_file
+from planner.app.cli.common import EXIT_INVALID, EXIT_OK, check_writable, same_file
 from planner.core.pathcheck import check_path
 from planner.files.errors import InputError
 from planner.files.path_file import read_path
@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     for what, other in (("the input path file", args.path), ("the problem file", args.problem)):
         if same_file(args.output, other):
             raise InputError(args.output, "-o", f"refusing to overwrite {what}")
+    check_writable(args.output, "-o")
     if args.seed < 0:
         raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
     if not (args.time_limit > 0.0 and math.isfinite(args.time_limit)):
@@ -40,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     write_json_atomic(args.output, json_ready({
         "configs": out,
         "cost": check.cost,
+        "cost_metric": check.cost_metric.value,
         "raw_cost": report.cost_before,
         "coverage": check.coverage,
         "seen": check.seen,

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.app.cli.common import EXIT_INVALID, EXIT_OK, fmt_point, same_file
+from planner.app.cli.common import EXIT_INVALID, EXIT_OK, check_writable, fmt_point, same_file
 from planner.files.atomic import json_ready, write_json_atomic
 from planner.files.errors import InputError
 from planner.files.problem_file import load_problem
@@ -70,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.output is not None and same_file(args.output, args.problem):
         raise InputError(args.output, "-o", "refusing to overwrite the problem file")
+    check_writable(args.output, "-o")
     if args.seed < 0:
         raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
     if args.max_starts < 1:
