@@ -13,7 +13,7 @@ Outputs are written with :mod:`planner.files.atomic`.
 
 from __future__ import annotations
 
-import json
+import io
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,6 +22,7 @@ import numpy as np
 
 from planner.files.atomic import json_ready
 from planner.files.errors import InputError
+from planner.files.json_input import decode_text, parse_json, read_input_bytes
 
 if TYPE_CHECKING:
     from planner.core.result import PlanResult
@@ -38,32 +39,50 @@ def read_path(path: str | Path, n_joints: int) -> np.ndarray:
     Raises
     ------
     InputError
-        Unreadable file, unknown content, non-finite values, wrong arity or an empty path.
+        Unreadable, too large or non-UTF-8 file, unknown content, not strict JSON (see
+        :mod:`planner.files.json_input`), non-finite values, wrong arity or an empty path.
     """
     path = Path(path)
-    src = str(path)
-    if path.suffix.lower() == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InputError(src, "", f"cannot read .npy array ({exc})") from None
-        return _check(src, "", np.asarray(arr, dtype=float) if arr.dtype.kind in "fiu" else arr, n_joints)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(src, "", f"cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
-    stripped = text.lstrip()
-    if stripped.startswith(("{", "[")):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(src, "", f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    return path_from_bytes(read_input_bytes(path), n_joints, source=str(path), npy=path.suffix.lower() == ".npy")
+
+
+def path_from_bytes(data: bytes, n_joints: int, source: str = "<input>", npy: bool = False) -> np.ndarray:
+    """Read the bytes of a path file (see :func:`read_path`); ``npy``: the bytes are a ``.npy`` file.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_path`.
+    """
+    src = source
+    if npy:
+        return _from_npy(src, data, n_joints)
+    text = decode_text(src, data)
+    if text.lstrip().startswith(("{", "[")):
+        parsed = parse_json(src, text)
         field = ""
-        if isinstance(data, dict):
-            if "configs" not in data:
+        if isinstance(parsed, dict):
+            if "configs" not in parsed:
                 raise InputError(src, "configs", "missing")
-            data, field = data["configs"], "configs"
-        return _from_json(src, field, data, n_joints)
+            parsed, field = parsed["configs"], "configs"
+        return _from_json(src, field, parsed, n_joints)
+    return _from_text(src, text, n_joints)
+
+
+def _from_npy(src: str, data: bytes, n_joints: int) -> np.ndarray:
+    try:
+        arr = np.load(io.BytesIO(data), allow_pickle=False)
+    except Exception as exc:
+        # np.load parses the header with ast/tokenize and reports a bad header or payload with
+        # ValueError, SyntaxError, tokenize.TokenError, EOFError, OSError, ...: all mean "not a
+        # readable .npy array"
+        raise InputError(src, "", f"cannot read .npy array ({str(exc)[:200]})") from None
+    if not isinstance(arr, np.ndarray):
+        raise InputError(src, "", "expected one .npy array")
+    return _check(src, "", np.asarray(arr, dtype=float) if arr.dtype.kind in "fiu" else arr, n_joints)
+
+
+def _from_text(src: str, text: str, n_joints: int) -> np.ndarray:
     rows = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         line = line.strip()

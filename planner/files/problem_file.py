@@ -13,7 +13,6 @@ file and the field.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from planner.core.problem import DEFAULT_GOAL_TOLERANCE, Goal, Inspection, Probl
 from planner.core.validity import ArmValidity
 from planner.core.world import World, open_ring
 from planner.files.errors import InputError
+from planner.files.json_input import decode_text, parse_json, read_input_bytes
 
 
 # ---------------------------------------------------------------------- field readers
@@ -43,9 +43,13 @@ class _Reader:
     def number(self, value: Any, name: str) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(name, f"expected a number, got {_kind(value)}")
-        if not math.isfinite(value):
+        try:
+            out = float(value)
+        except OverflowError:
+            raise self.fail(name, "number too large (not a finite double)") from None
+        if not math.isfinite(out):
             raise self.fail(name, f"must be finite, got {value}")
-        return float(value)
+        return out
 
     def vector(self, value: Any, name: str, length: int | None = None) -> np.ndarray:
         if not isinstance(value, list):
@@ -85,19 +89,23 @@ def load_problem(path: str | Path) -> Problem:
     Raises
     ------
     InputError
-        The file is unreadable, not JSON, or any field is missing, mistyped or invalid.
+        The file is unreadable, too large, not UTF-8, not strict JSON (see
+        :mod:`planner.files.json_input`), or any field is missing, mistyped or invalid.
     """
     path = Path(path)
-    source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(source, "", f"cannot read file ({getattr(exc, 'strerror', None) or exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(source, "", f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
-    return problem_from_dict(data, source=source, default_name=path.stem)
+    return problem_from_bytes(read_input_bytes(path), source=str(path), default_name=path.stem)
+
+
+def problem_from_bytes(data: bytes, source: str = "<input>", default_name: str = "problem") -> Problem:
+    """Build a problem from the bytes of a problem file (UTF-8 JSON, either format).
+
+    Raises
+    ------
+    InputError
+        As :func:`load_problem`.
+    """
+    return problem_from_dict(parse_json(source, decode_text(source, data)), source=source,
+                             default_name=default_name)
 
 
 def problem_from_dict(data: Any, source: str = "<input>", default_name: str = "problem") -> Problem:

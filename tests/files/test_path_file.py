@@ -114,7 +114,7 @@ def test_unreadable_path_files(tmp_path: Path, capsys: pytest.CaptureFixture[str
         read_path(pickled, 4)  # never unpickles
     binary = tmp_path / "binary.txt"
     binary.write_bytes(b"\xff\xfe\x00garbage")
-    with pytest.raises(InputError, match="cannot read"):
+    with pytest.raises(InputError, match="not UTF-8 text"):
         read_path(binary, 4)
     assert_check_fails_with_one_line(capsys, problems_dir, binary, "")
 

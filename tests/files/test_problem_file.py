@@ -329,7 +329,7 @@ def test_bad_problem_is_one_error_naming_file_and_field(
         (None, "cannot read file"),  # missing
         (b"{not json", "not valid JSON"),
         (b"", "not valid JSON"),
-        (b"\xff\xfe\x00\x01binary", "cannot read file"),
+        (b"\xff\xfe\x00\x01binary", "not UTF-8 text"),
     ],
     ids=["missing", "invalid JSON", "empty", "not text"],
 )
