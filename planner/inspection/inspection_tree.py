@@ -3,8 +3,9 @@
 Each vertex holds a configuration and ``I(v)``, the inspection points seen from some vertex on
 the tree path root -> v, as a Python-int bitset (bit ``i`` = point ``i``). A vertex ``x``
 hanging from ``p`` gets ``I(x) = I(p) | seen(x)``. The *best* vertex has the most points, then
-the lowest cost-to-come (``joints`` metric: the summed travel of the joint positions,
-workspace units).
+the lowest cost-to-come, priced in the tree's cost metric (the problem's
+:attr:`~planner.core.problem.Problem.cost_metric`; it need not be the metric of the
+nearest-vertex queries).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from enum import Enum
 
 import numpy as np
 
-from planner.core.metrics import Metric
+from planner.core.metrics import Metric, distance
 from planner.motion.space_information import SpaceInformation
 from planner.motion.tree import SearchTree
 
@@ -34,6 +35,12 @@ class Rewire(str, Enum):
 def bits_of(seen_row: np.ndarray) -> int:
     """Bitset (Python int, bit i = point i) of a boolean row ``(P,)``."""
     return int.from_bytes(np.packbits(seen_row, bitorder="little").tobytes(), "little")
+
+
+def mask_of(bits: int, n: int) -> np.ndarray:
+    """Boolean row ``(n,)`` of a bitset (the inverse of :func:`bits_of`)."""
+    raw = np.frombuffer(bits.to_bytes((n + 7) // 8, "little"), dtype=np.uint8)
+    return np.unpackbits(raw, bitorder="little")[:n].astype(bool)
 
 
 def indices_of(bits: int) -> list[int]:
@@ -60,10 +67,14 @@ class InspectionTree:
         Root configuration ``(n,)`` (radians).
     root_bits
         Points already seen at the root (bitset).
+    cost_metric
+        Metric of the costs-to-come (the problem's cost metric; units of that metric).
     """
 
-    def __init__(self, si: SpaceInformation, metric: Metric, root: np.ndarray, root_bits: int) -> None:
+    def __init__(self, si: SpaceInformation, metric: Metric, root: np.ndarray, root_bits: int,
+                 cost_metric: Metric = Metric.JOINTS) -> None:
         self.si = si
+        self.cost_metric = Metric(cost_metric)
         self.tree = SearchTree(si.space, metric)
         self.tree.add(root, -1)
         self.bits = [root_bits]
@@ -83,9 +94,10 @@ class InspectionTree:
 
         ``seen_bits[k]`` is the bitset of the points seen from ``qs[k]`` itself.
         """
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        froms = np.vstack((self.tree.configs[parent][None], qs[:-1]))
+        steps = np.atleast_1d(distance(self.si.arm, froms, qs, self.cost_metric))
         idx = self.tree.add_chain(qs, parent)
-        pts = self.tree.space.arm.joint_positions(np.vstack((self.tree.configs[parent][None], qs)))
-        steps = np.sqrt(((pts[1:, 1:] - pts[:-1, 1:]) ** 2).sum(axis=-1)).sum(axis=-1)
         prev = parent
         for k, v in enumerate(idx.tolist()):
             b = self.bits[prev] | seen_bits[k]
@@ -105,16 +117,17 @@ class InspectionTree:
         ``seen_of`` maps a vertex to the points seen from its own configuration. Returns the
         number of vertices re-parented.
         """
-        near, d = self._rewire_candidates(v)
+        near = self._rewire_candidates(v)
         if not len(near):
             return 0
         q = self.tree.configs[v]
         ok = self.si.motions_valid(np.repeat(q[None], len(near), axis=0), self.tree.configs[near])
+        d = np.atleast_1d(distance(self.si.arm, q, self.tree.configs[near], self.cost_metric))
         moved = 0
-        for u, good in zip(near.tolist(), ok.tolist()):
+        for u, good, d_u in zip(near.tolist(), ok.tolist(), d.tolist()):
             if not good or self._is_ancestor(u, v):
                 continue
-            new_cost = self.cost[v] + float(d[u])
+            new_cost = self.cost[v] + d_u
             new_bits = self.bits[v] | seen_of[u]
             new_count = new_bits.bit_count()
             shorter = new_cost < self.cost[u] and new_count >= self.count[u]
@@ -125,18 +138,18 @@ class InspectionTree:
                 moved += 1
         return moved
 
-    def _rewire_candidates(self, v: int) -> tuple[np.ndarray, np.ndarray]:
-        """The ``ceil(log n)`` nearest vertices of ``v`` (its parent and itself excluded), and the
-        distances from ``v`` to every vertex."""
+    def _rewire_candidates(self, v: int) -> np.ndarray:
+        """The ``ceil(log n)`` nearest vertices of ``v`` in the nearest-vertex metric (its parent
+        and itself excluded), nearest first."""
         n = len(self.tree)
         k = max(1, math.ceil(math.log(n))) if n > 1 else 0
         if k == 0:
-            return np.zeros(0, dtype=int), np.zeros(0)
+            return np.zeros(0, dtype=int)
         d = self.tree.distances_to_all(v)
         d[v] = math.inf
         d[self.tree.parents[v]] = math.inf
-        near = np.argsort(d)[:k]
-        return near[np.isfinite(d[near])], d
+        near = np.argsort(d, kind="stable")[:k]
+        return near[np.isfinite(d[near])]
 
     def _reparent(self, u: int, v: int) -> None:
         """Hang ``u`` from ``v`` (bookkeeping only; :meth:`_refresh` updates the figures)."""
@@ -155,19 +168,25 @@ class InspectionTree:
         return False
 
     def _refresh(self, u: int, cost: float, bits: int, seen_of: dict[int, int]) -> None:
-        """Set ``u``'s cost and set and propagate them to its subtree."""
+        """Set ``u``'s cost and set and propagate them to its subtree (each vertex below keeps
+        the points seen from its own configuration), then update the best vertex."""
         delta = cost - self.cost[u]
         stack = [(u, bits)]
-        first = True
+        subtree = []
         while stack:
             w, b = stack.pop()
+            subtree.append(w)
             self.bits[w] = b
             self.count[w] = b.bit_count()
-            self.cost[w] = cost if first else self.cost[w] + delta
-            first = False
+            self.cost[w] = cost if w == u else self.cost[w] + delta
             for c in self.children[w]:
                 stack.append((c, b | seen_of[c]))
-        self.best = max(range(len(self.tree)), key=lambda i: (self.count[i], -self.cost[i]))
+        if self.best in subtree:  # the best may have lost points: search every vertex
+            self.best = max(range(len(self.tree)), key=lambda i: (self.count[i], -self.cost[i]))
+            return
+        for w in subtree:  # only the subtree changed
+            if self._better(w, self.best):
+                self.best = w
 
     def path_to(self, v: int) -> np.ndarray:
         """Configurations ``(k, n)`` of the tree path root -> ``v``."""

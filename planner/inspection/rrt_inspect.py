@@ -3,7 +3,8 @@
 Each vertex holds a configuration and ``I(v)``, the inspection points seen from some vertex
 on the tree path root -> v (see :mod:`planner.inspection.inspection_tree`). A new vertex ``x``
 hanging from ``p`` gets ``I(x) = I(p) | seen(x)``. The *best* vertex has the most points, then
-the lowest cost-to-come (joints metric); the run returns the tree path to it.
+the lowest cost-to-come, priced in the problem's cost metric (``problem.cost_metric``; the
+nearest-vertex metric ``options.metric`` is a separate choice).
 
 Sampling. With probability ``p`` (the goal bias) an inspection point is chosen by a
 :class:`TargetHeuristic` among those the best vertex has not seen, and the viewpoint solver
@@ -22,6 +23,14 @@ The seed's competition improvements, each an option:
 * rewiring over the ``ceil(log n)`` nearest vertices (:class:`Rewire`);
 * stall reset: the tree of the current round restarts when no point was gained for
   ``stall_reset_iterations`` iterations (counted, not timed, so a seed reproduces the run).
+
+Anytime. The run keeps the best path found so far (the finished rounds' paths plus the path to
+the best vertex: more points, or as many at a lower cost) and returns it whenever it stops — on
+the target coverage, the iteration budget, the deadline (``resolve(deadline, max_time_s)``) or
+:meth:`~planner.core.budget.Deadline.cancel`. Each improvement is logged in
+``extra["progress"]`` (:class:`~planner.motion.run.ProgressLog`). Work is bounded by counts
+(iterations, rounds, viewpoint starts and IPOPT iterations), so the seed alone decides the run;
+when a time cap cut it short, ``extra["budget_hit"]`` is ``"time"``.
 """
 
 from __future__ import annotations
@@ -34,15 +43,23 @@ from enum import Enum
 
 import numpy as np
 
+from planner.core.budget import Deadline, resolve
 from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.inspection.coverage import points_needed
-from planner.inspection.inspection_tree import InspectionTree, Rewire, bits_of
-from planner.inspection.viewpoint import ViewpointOptions, get_solver
+from planner.inspection.inspection_tree import InspectionTree, Rewire, bits_of, mask_of
+from planner.inspection.viewpoint import ViewpointOptions, ViewpointResult, get_solver
 from planner.motion.connect import connect_chain
 from planner.motion.rrt import DEFAULT_STEP, Extension
-from planner.motion.run import build_result, check_budgets, check_step, failed_result
+from planner.motion.run import (
+    ProgressLog,
+    build_result,
+    check_budgets,
+    check_step,
+    failed_result,
+    time_reason,
+)
 from planner.motion.space_information import SpaceInformation
 
 log = logging.getLogger(__name__)
@@ -72,7 +89,7 @@ class InspectionOptions:
     Attributes
     ----------
     max_time_s
-        Wall-clock budget (seconds).
+        Wall-clock cap (seconds); the run also stops at the caller's deadline.
     max_iterations
         Iteration budget (one sample per iteration, over all rounds).
     coverage
@@ -103,7 +120,8 @@ class InspectionOptions:
         Restart the round's tree after this many iterations without new points; ``None`` never.
         (The seed used one hour of wall time; iterations keep runs reproducible.)
     metric
-        Metric of the nearest-vertex queries.
+        Metric of the nearest-vertex queries (the path cost is always priced in the problem's
+        ``cost_metric``).
     viewpoint
         Options of the viewpoint solver; ``None``: fast defaults for planning.
     """
@@ -147,10 +165,22 @@ class InspectionOptions:
             raise ValueError(f"stall_reset_iterations must be >= 1 or None, got {self.stall_reset_iterations}")
 
 
-#: Viewpoint-solver options used by the planner when none are given: few starts per call, since
-#: a failed target is simply retried later. The time cap is a safety net far above a normal
-#: solve, so results depend on the seed only, not on the machine's speed.
-PLANNING_VIEWPOINT = ViewpointOptions(max_starts=3, max_time_s=5.0)
+#: Starts per viewpoint solve when planning: few, since a failed target is simply retried later.
+PLANNING_VIEWPOINT_STARTS = 3
+#: IPOPT iterations per start of a planning viewpoint solve.
+PLANNING_VIEWPOINT_ITERATIONS = 100
+#: Time cap of one planning viewpoint solve (seconds): a safety net far above a normal solve
+#: (median ~0.02 s, slowest ~0.3 s on the bundled problems), so the counts above decide.
+PLANNING_VIEWPOINT_TIME_CAP_S = 5.0
+#: Viewpoint-solver options used by the planner when none are given: bounded by counts, so
+#: results depend on the seed only, not on the machine's speed.
+PLANNING_VIEWPOINT = ViewpointOptions(max_starts=PLANNING_VIEWPOINT_STARTS,
+                                      max_iter=PLANNING_VIEWPOINT_ITERATIONS,
+                                      max_time_s=PLANNING_VIEWPOINT_TIME_CAP_S)
+#: IPOPT's return status when its wall-time limit stopped it.
+IPOPT_WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"
+#: Start of a viewpoint solve's failure reason when its own time cap stopped it.
+VIEWPOINT_TIME_REASON = "time budget"
 
 
 class GoalBias:
@@ -181,8 +211,37 @@ class GoalBias:
         return self.value
 
 
+def solve_hit_time(res: ViewpointResult) -> bool:
+    """Whether a viewpoint solve was cut short by a time cap (its own or IPOPT's wall time)."""
+    return res.ipopt_status == IPOPT_WALL_TIME_STATUS or res.reason.startswith(VIEWPOINT_TIME_REASON)
+
+
+@dataclass
+class BestPath:
+    """The best inspection path found so far: its points, its cost and its waypoints.
+
+    Attributes
+    ----------
+    count
+        Points seen along the path.
+    cost
+        Length in the problem's cost metric (units of that metric).
+    path
+        Waypoints ``(N, n)`` (radians), the start first.
+    """
+
+    count: int
+    cost: float
+    path: np.ndarray
+
+    def beaten_by(self, count: int, cost: float) -> bool:
+        """Whether a path with ``count`` points and ``cost`` is better: more points, or as many
+        at a lower cost."""
+        return count > self.count or (count == self.count and cost < self.cost)
+
+
 def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
-                    rng: np.random.Generator | None = None) -> PlanResult:
+                    rng: np.random.Generator | None = None, deadline: Deadline | None = None) -> PlanResult:
     """Plan an inspection path with the inspection RRT.
 
     Parameters
@@ -193,6 +252,9 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
         Budgets, target coverage, sampling and the competition improvements.
     rng
         The run's only source of randomness (default: a fresh unseeded generator).
+    deadline
+        The caller's deadline (also capped at ``options.max_time_s``); cancelling it stops the
+        run, which then returns its best path.
 
     Returns
     -------
@@ -200,14 +262,16 @@ def plan_inspection(problem: Problem, options: InspectionOptions | None = None,
         ``SOLVED`` when the target coverage was reached; otherwise ``TIMEOUT`` with the best
         path found, or ``FAILED`` without a path when the problem has no inspection points.
         ``coverage``/``seen`` describe the returned path; ``extra["new_seen"]`` lists the points
-        first seen at each waypoint.
+        first seen at each waypoint, ``extra["progress"]`` the ``[t_s, coverage, cost]`` of
+        each improvement of the best path, and ``extra["budget_hit"] == "time"`` says a time
+        cap (the deadline, or a viewpoint solve's own) cut the work short.
     """
     options = options or InspectionOptions()
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
     if problem.n_points == 0:
         return failed_result(problem, PLANNER_NAME, _jsonable(options), "the problem has no inspection points", t0)
-    return _InspectionRun(problem, options, rng, t0).solve()
+    return _InspectionRun(problem, options, rng, t0, resolve(deadline, options.max_time_s)).solve()
 
 
 def _jsonable(options: InspectionOptions) -> InspectionOptions:
@@ -228,19 +292,23 @@ class _InspectionRun:
         The run's only source of randomness.
     t0
         ``time.perf_counter()`` at the start of the run (seconds).
+    deadline
+        When the run must stop (the caller's deadline capped at ``options.max_time_s``).
     """
 
     def __init__(self, problem: Problem, options: InspectionOptions, rng: np.random.Generator,
-                 t0: float) -> None:
+                 t0: float, deadline: Deadline) -> None:
         self.problem, self.options, self.rng, self.t0 = problem, options, rng, t0
+        self.deadline = deadline
         self.si = SpaceInformation(problem, rng)
         self.vis = problem.visibility
         self.points = self.vis.points
         self.target_frac, self.needed = points_needed(problem, options.coverage)
         self.solver = get_solver(problem.arm, problem.world, options.viewpoint or PLANNING_VIEWPOINT)
-        self.deadline = t0 + options.max_time_s
         #: Paths of the finished rounds (the first is the start; each next one starts at its root).
         self.prefix = [self.si.start[None].copy()]
+        #: Cost of the finished rounds' paths (problem's cost metric).
+        self.prefix_cost = 0.0
         self.root, self.root_bits = self.si.start.copy(), bits_of(self.vis.seen(self.si.start))
         #: Failed attempts per point since the round (or reset) began.
         self.failures = np.zeros(self.vis.n_points, dtype=int)
@@ -253,6 +321,11 @@ class _InspectionRun:
         self.round_start_count = self.gained_count = self.tree.count[0]
         self.round_iter = 0
         self.last_gain_it = 0
+        #: Whether a time cap cut work short (the deadline, or a viewpoint solve's own cap).
+        self.time_hit = False
+        self.log = ProgressLog(t0)
+        self.best = BestPath(self.tree.count[0], 0.0, self.si.start[None].copy())
+        self.log.record(self.best.count / self.vis.n_points, self.best.cost)
 
     @property
     def best_count(self) -> int:
@@ -268,22 +341,32 @@ class _InspectionRun:
             self.iterations += 1
             self.round_iter += 1
             self._record(self._iterate())
-            if self.best_count >= self.needed:
-                continue
-            if self._end_round():
+            self._note_best()
+            if self.best.count >= self.needed or self._end_round():
                 continue
             self._stall_reset()
 
     def _stop(self) -> tuple[Status, str] | None:
         """How the run ends before the next iteration, or ``None`` to go on."""
         opts = self.options
-        if self.best_count >= self.needed:
-            return Status.SOLVED, f"reached {self.best_count}/{self.vis.n_points} points"
+        if self.best.count >= self.needed:
+            return Status.SOLVED, f"reached {self.best.count}/{self.vis.n_points} points"
         if self.iterations >= opts.max_iterations:
             return Status.TIMEOUT, f"iteration budget ({opts.max_iterations}) used up"
-        if time.perf_counter() >= self.deadline:
-            return Status.TIMEOUT, f"time budget ({opts.max_time_s:g} s) used up"
+        if self.deadline.expired():
+            self.time_hit = True
+            return Status.TIMEOUT, time_reason(self.deadline, opts.max_time_s)
         return None
+
+    def _note_best(self) -> None:
+        """Keep the current tree's best vertex (with the finished rounds) if it beats the best
+        path so far, and log the improvement."""
+        v = self.tree.best
+        count, cost = self.tree.count[v], self.prefix_cost + self.tree.cost[v]
+        if not self.best.beaten_by(count, cost):
+            return
+        self.best = BestPath(count, cost, np.vstack([*self.prefix, self.tree.path_to(v)[1:]]))
+        self.log.record(count / self.vis.n_points, cost)
 
     def _iterate(self) -> list[int]:
         """One sample: a viewpoint of a target point (goal bias) or a uniform sample; returns the
@@ -308,6 +391,7 @@ class _InspectionRun:
             return target, self.pending.pop(target)  # the tree got closer last time: aim again
         self.solves += 1
         res = self.solver.solve(self.points[target], q_ref=q_best, rng=self.rng)
+        self.time_hit |= solve_hit_time(res)
         if res.success:
             return target, res.config
         self.failures[target] += 1
@@ -343,6 +427,7 @@ class _InspectionRun:
             return False
         v = self.tree.best
         self.prefix.append(self.tree.path_to(v)[1:])
+        self.prefix_cost += self.tree.cost[v]
         self.root, self.root_bits = self.tree.tree.configs[v].copy(), self.tree.bits[v]
         self.tree, self.seen_of = self._restart_tree()
         self.round_start_count = self.tree.count[0]
@@ -364,7 +449,7 @@ class _InspectionRun:
         target failures and pending viewpoints."""
         self.failures[:] = 0
         self.pending.clear()
-        tree = InspectionTree(self.si, self.options.metric, self.root, self.root_bits)
+        tree = InspectionTree(self.si, self.options.metric, self.root, self.root_bits, self.problem.cost_metric)
         return tree, {0: bits_of(self.vis.seen(self.root))}
 
     # ------------------------------------------------------------------ extensions
@@ -401,14 +486,16 @@ class _InspectionRun:
 
     # ------------------------------------------------------------------ result
     def finish(self, status: Status, reason: str) -> PlanResult:
-        """The result: the finished rounds' paths plus the path to the best vertex."""
-        path = np.vstack([*self.prefix, self.tree.path_to(self.tree.best)[1:]])
+        """The result: the best path so far (finished rounds' paths plus the path to a best vertex)."""
+        extra = {"rounds": self.rounds, "resets": self.resets, "viewpoint_solves": self.solves,
+                 "viewpoint_failures": self.solve_failures, "target_coverage": self.target_frac,
+                 "progress": self.log.to_list()}
+        if self.time_hit:
+            extra["budget_hit"] = "time"
         return build_result(
             self.problem, PLANNER_NAME, _jsonable(self.options), status=status, reason=reason,
-            started=self.t0, path=path, iterations=self.iterations, tree_size=len(self.tree),
-            trees=(self.tree.tree.to_tree(),), inspection=True,
-            extra={"rounds": self.rounds, "resets": self.resets, "viewpoint_solves": self.solves,
-                   "viewpoint_failures": self.solve_failures, "target_coverage": self.target_frac})
+            started=self.t0, path=self.best.path, iterations=self.iterations, tree_size=len(self.tree),
+            trees=(self.tree.tree.to_tree(),), inspection=True, extra=extra)
 
 
 def _pick_target(heuristic: TargetHeuristic, rng: np.random.Generator, points: np.ndarray, best_bits: int,
@@ -419,7 +506,7 @@ def _pick_target(heuristic: TargetHeuristic, rng: np.random.Generator, points: n
     if heuristic is TargetHeuristic.RANDOM:
         cand = np.nonzero(eligible)[0]
     else:
-        unseen = np.array([not (best_bits >> i) & 1 for i in range(n)])
+        unseen = ~mask_of(best_bits, n)
         cand = np.nonzero(unseen & eligible)[0]
         if not len(cand):
             cand = np.nonzero(unseen)[0]  # every unseen point failed lately: try again anyway

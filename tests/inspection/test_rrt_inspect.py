@@ -101,14 +101,17 @@ def test_stall_reset_restarts_the_tree(room):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("cost", ["joints", "cspace"])
 @pytest.mark.parametrize("variant", [Rewire.V1, Rewire.V2])
-def test_rewiring_keeps_tree_bookkeeping_exact(room, variant):
-    """After rewiring, every vertex's seen set and cost equal those recomputed along its tree path."""
+def test_rewiring_keeps_tree_bookkeeping_exact(room, variant, cost):
+    """After rewiring, every vertex's seen set and cost (in the problem's metric, neighbours by
+    the joints metric) equal those recomputed along its tree path."""
+    room = room.with_cost(cost)
     rng = np.random.default_rng(5)
     si = SpaceInformation(room, rng)
     vis = room.visibility
     root_bits = bits_of(vis.seen(room.start))
-    tree = InspectionTree(si, InspectionOptions().metric, room.start, root_bits)
+    tree = InspectionTree(si, InspectionOptions().metric, room.start, root_bits, room.cost_metric)
     seen_of = {0: root_bits}
     moved = 0
     while len(tree) < 80:
@@ -127,9 +130,7 @@ def test_rewiring_keeps_tree_bookkeeping_exact(room, variant):
         assert room.motion.path_valid(path)
         expect_bits = bits_of(vis.seen(path).any(axis=0))
         assert tree.bits[v] == expect_bits
-        d = room.arm.joint_positions(path)
-        cost = np.sqrt(((d[1:, 1:] - d[:-1, 1:]) ** 2).sum(-1)).sum() if len(path) > 1 else 0.0
-        assert tree.cost[v] == pytest.approx(cost)
+        assert tree.cost[v] == pytest.approx(room.path_cost(path))
     best = max(range(len(tree)), key=lambda i: (tree.count[i], -tree.cost[i]))
     assert (tree.count[tree.best], tree.cost[tree.best]) == (tree.count[best], pytest.approx(tree.cost[best]))
 
