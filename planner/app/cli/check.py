@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
     """``planner check PROBLEM PATH``."""
     problem = load_problem(args.problem)
     configs = read_path(args.path, problem.arm.n_joints)
-    report = check_path(problem, configs)
+    report = check_path(problem, configs, reference=args.reference)
     if args.json:
         print(json.dumps(report.to_dict()))
     else:
@@ -36,12 +36,13 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if report.valid else EXIT_INVALID
 
 
-#: ``planner plan`` flags and the planner option each sets (OMPL planners call the step "range").
-
-
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("check", help="validate a path against a problem")
     p.add_argument("problem", help="problem file (native or course JSON)")
     p.add_argument("path", help="path file (JSON, .npy or course text)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (issues: kind, waypoint or motion, joint, obstacle, links, "
+                        "clearance, text)")
+    p.add_argument("--reference", action="store_true",
+                   help="check with the plain shapely reference code (slow; motions sampled 4x finer)")
     p.set_defaults(func=run)
