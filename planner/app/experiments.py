@@ -1,55 +1,69 @@
-"""Experiments: many seeds x settings x problems, run in worker processes, re-checked, summarised.
+"""Experiments: many seeds x settings x problems, run anywhere, re-checked, streamed, summarised.
 
 A *setting* is a planner kind plus an options mapping (what
 :func:`planner.app.registry.run_planner` takes). :func:`make_grid` builds the settings of a grid
-of option values; :func:`run_experiments` runs every problem x setting x seed, each in its own
-call to the planner function, in ``workers`` processes. Every run's path is **re-checked** by
-the independent checker (:func:`planner.core.pathcheck.check_path`): a record's ``valid``,
+of option values; :func:`make_specs` every problem x setting x seed; :func:`run_experiments`
+runs them on a :mod:`planner.app.runners` runner: in this process, a local process pool or a
+Dask cluster. Each run is one :func:`planner.app.pipeline.plan` call whose path is **re-checked**
+by the independent checker (:func:`planner.core.pathcheck.check_path`): a record's ``valid``,
 ``goal_reached``, ``coverage``, ``cost`` and ``success`` come from the checker, never from the
 planner's own bookkeeping (the planner's claim is kept as ``status``).
 
+Problems travel to the workers by content (the problem file's JSON text), so workers need no
+shared filesystem. Records stream to ``runs.jsonl`` as runs finish
+(:class:`planner.app.records.RecordLog`); a second call into the same log skips the runs already
+there (and re-runs those recorded as ``error``). A run whose worker dies twice, or that raises,
+is recorded with ``status: "error"`` and the reason: never silently missing.
+
 The rest turns records into data: :func:`summarise` (success rate, mean, standard deviation
-and median of time and cost), :func:`success_curve`, :func:`cost_curve`, :func:`scatter`;
-:func:`write_outputs` writes ``runs.jsonl``, one ``<problem>_<setting>_summary.txt`` per
-setting, ``summary.txt`` (all settings in one table) and the plots (via :mod:`planner.app.viz`),
-every file atomically.
+and median of time and cost, CPU time), :func:`success_curve`, :func:`cost_curve`,
+:func:`scatter`, :func:`progress_curves` (coverage and cost over time of anytime inspection
+runs); :func:`write_outputs` writes one ``<problem>_<setting>_summary.txt`` per setting,
+``summary.txt`` (all settings in one table, optionally with time ratios to a baseline setting)
+and the plots (via :mod:`planner.app.viz`), every file atomically.
 
 Runs are deterministic given their seed: with an iteration budget (and a time budget that
-does not bind) the records are identical for any number of workers except ``time_s``.
+does not bind) the records are identical on any runner except their timing and place fields
+(:func:`planner.app.records.comparable`).
 """
 
 from __future__ import annotations
 
-import contextlib
+import hashlib
 import itertools
 import json
 import logging
 import math
-import multiprocessing as mp
-import os
 import re
-from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
+import time
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from planner.app.pipeline import PlannerFn, plan
+from planner.app import records as rec
+from planner.app.pipeline import Outcome, PlannerFn, plan
+from planner.app.records import RUNS_FILE, read_records, records_jsonl  # noqa: F401 - re-exported
 from planner.app.registry import run_planner
+from planner.app.runners import Failed, Runner, SequentialRunner, Stop, make_runner, single_threaded, where
 from planner.core.problem import Problem
-from planner.files.atomic import write_text_atomic
-from planner.files.problem_file import load_problem
+from planner.core.result import Tree
+from planner.files.atomic import atomic_output, write_text_atomic
+from planner.files.problem_file import load_problem, problem_from_dict
 
 log = logging.getLogger(__name__)
 
 
-#: Environment variables pinning numerical libraries to one thread in worker processes.
-SINGLE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-#: Points of the time axis of success and cost curves.
+#: Points of the time axis of success, cost and progress curves.
 CURVE_POINTS = 200
-#: Name of the per-run records file.
-RUNS_FILE = "runs.jsonl"
+#: Seeds per setting whose path and trees are kept for the "example trees" figures.
+EXAMPLE_RUNS = 3
+#: Folder (inside the output folder) holding the kept example runs.
+EXAMPLES_DIR = "examples"
+#: Characters of the problem digest stored in every record.
+DIGEST_CHARS = 16
 
 
 # ---------------------------------------------------------------------- settings
@@ -164,7 +178,17 @@ def _json_or_text(text: str) -> Any:
 # ---------------------------------------------------------------------- running
 @dataclass(frozen=True)
 class RunSpec:
-    """One run: problem file, setting, seed and the budget options shared by every setting."""
+    """One run: problem (by content), setting, seed and the budget options shared by every setting.
+
+    Attributes
+    ----------
+    problem_text
+        The problem file's JSON text: what travels to a worker.
+    problem_digest
+        Short SHA-256 of ``problem_text``: resuming refuses a log of another problem's runs.
+    example
+        Keep this run's path and search trees (for the example-trees figures).
+    """
 
     index: int
     problem_file: str
@@ -172,27 +196,62 @@ class RunSpec:
     seed: int
     budget: tuple[tuple[str, Any], ...] = ()
     post: str | None = None
+    problem_name: str = ""
+    problem_text: str = ""
+    problem_digest: str = ""
+    example: bool = False
+
+    @property
+    def key(self) -> rec.RunKey:
+        """``(problem, setting, seed)``, as :func:`planner.app.records.run_key` gives it."""
+        return (self.problem_name, self.setting.label, self.seed)
 
 
-_WORKER_PLANNER: PlannerFn | None = None
+@dataclass(frozen=True)
+class Task:
+    """What a worker gets: a spec and the planner function (``None``: the registry's)."""
+
+    spec: RunSpec
+    planner_fn: PlannerFn | None = None
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """What a worker returns: the record, and the path and trees of an example run."""
+
+    record: dict[str, Any]
+    path: np.ndarray | None = None
+    trees: tuple[Tree, ...] = ()
+
+
 _PROBLEM_CACHE: dict[str, Problem] = {}
 
 
-def _init_worker(planner_fn: PlannerFn | None) -> None:
-    global _WORKER_PLANNER
-    _WORKER_PLANNER = planner_fn
+def spec_problem(spec: RunSpec) -> Problem:
+    """The spec's problem, parsed from its text once per process (by digest)."""
+    if not spec.problem_text:
+        return load_problem(spec.problem_file)
+    if spec.problem_digest not in _PROBLEM_CACHE:
+        data = json.loads(spec.problem_text)
+        _PROBLEM_CACHE[spec.problem_digest] = problem_from_dict(
+            data, source=spec.problem_file, default_name=Path(spec.problem_file).stem)
+    return _PROBLEM_CACHE[spec.problem_digest]
 
 
-def _problem(path: str) -> Problem:
-    if path not in _PROBLEM_CACHE:
-        _PROBLEM_CACHE[path] = load_problem(path)
-    return _PROBLEM_CACHE[path]
-
-
-def _run_spec(spec: RunSpec) -> dict[str, Any]:
-    fn = _WORKER_PLANNER or run_planner
-    return run_one(_problem(spec.problem_file), spec.setting, spec.seed, dict(spec.budget), fn,
-                   index=spec.index, problem_file=spec.problem_file, post=spec.post)
+def execute(task: Task) -> TaskResult:
+    """Run one task (in a worker process): plan, re-check, build the record."""
+    single_threaded()
+    spec = task.spec
+    cpu0 = time.process_time()
+    record, out = run_outcome(spec_problem(spec), spec.setting, spec.seed, dict(spec.budget),
+                              task.planner_fn or run_planner, index=spec.index,
+                              problem_file=spec.problem_file, post=spec.post)
+    record["cpu_s"] = time.process_time() - cpu0
+    record["worker"], record["host"] = where()
+    record["problem_digest"] = spec.problem_digest
+    if not spec.example:
+        return TaskResult(record)
+    return TaskResult(record, np.asarray(out.result.path, dtype=float), tuple(out.result.trees))
 
 
 def run_one(problem: Problem, setting: Setting, seed: int, budget: Mapping[str, Any],
@@ -205,77 +264,208 @@ def run_one(problem: Problem, setting: Setting, seed: int, budget: Mapping[str, 
     problem has one) and reaches the target coverage (if it has points). ``status`` is what the
     planner claimed; ``agrees`` says whether the claim (solved or not) matches the checker.
     ``post`` is the post-processing method (``None``: the planner's own path is judged).
+    ``progress`` is the planner's anytime log (``[[t_s, coverage, cost], ...]``) when it keeps
+    one, ``first_solution_s`` its time to a first solution when it reports one.
     """
+    return run_outcome(problem, setting, seed, budget, planner_fn, index=index,
+                       problem_file=problem_file, post=post)[0]
+
+
+def run_outcome(problem: Problem, setting: Setting, seed: int, budget: Mapping[str, Any],
+                planner_fn: PlannerFn, *, index: int = 0, problem_file: str = "",
+                post: str | None = None) -> tuple[dict[str, Any], Outcome]:
+    """:func:`run_one`'s record and the :class:`~planner.app.pipeline.Outcome` it came from."""
     options = setting.options_with(budget)
     out = plan(problem, setting.planner, options, seed, post=post, planner_fn=planner_fn)
-    result, report = out.result, out.check
+    result = out.result
     record: dict[str, Any] = {
-        "index": index,
-        "problem": problem.name,
-        "problem_file": problem_file or problem.source,
-        "setting": setting.label,
-        "planner": setting.planner,
-        "options": options,
-        "seed": seed,
-        "status": result.status.value,
-        "reason": result.reason,
-        "iterations": int(result.iterations),
-        "tree_size": int(result.tree_size),
-        "time_s": float(result.time_s),
-        "n_waypoints": len(result.path),
-        "target_coverage": out.target,
+        "index": index, "problem": problem.name, "problem_file": problem_file or problem.source,
+        "setting": setting.label, "planner": setting.planner, "options": options, "seed": seed,
+        "status": result.status.value, "reason": result.reason,
+        "iterations": int(result.iterations), "tree_size": int(result.tree_size),
+        "time_s": float(result.time_s), "n_waypoints": len(result.path),
+        "target_coverage": out.target, "post": post,
+        "progress": result.extra.get("progress"),
+        "first_solution_s": result.extra.get("first_solution_s"),
     }
     if post is not None:
-        record.update(post=post, raw_cost=out.raw_cost,
+        record.update(raw_cost=out.raw_cost,
                       post_time_s=None if out.smoothing is None else out.smoothing.time_s)
-    if report is not None:
-        record.update(valid=report.valid, goal_reached=report.goal_reached,
-                      coverage=report.coverage, cost=report.cost, cost_cspace=report.cost_cspace,
-                      check_problem=report.problems[0] if report.problems else None)
-    else:
-        record.update(valid=False, goal_reached=None if problem.goal is None else False,
-                      coverage=None if out.target is None else 0.0, cost=None, cost_cspace=None,
-                      check_problem="no path")
+    record.update(_check_fields(problem, out))
     record["success"] = out.success
     record["agrees"] = out.agrees
-    return record
+    return record, out
+
+
+def _check_fields(problem: Problem, out: Outcome) -> dict[str, Any]:
+    """The checker's verdict as record fields."""
+    report = out.check
+    if report is None:
+        return {"valid": False, "goal_reached": None if problem.goal is None else False,
+                "coverage": None if out.target is None else 0.0, "cost": None, "cost_cspace": None,
+                "check_problem": "no path"}
+    return {"valid": report.valid, "goal_reached": report.goal_reached, "coverage": report.coverage,
+            "cost": report.cost, "cost_cspace": report.cost_cspace,
+            "check_problem": report.problems[0] if report.problems else None}
+
+
+def error_record(spec: RunSpec, reason: str) -> dict[str, Any]:
+    """The record of a run that could not finish: ``status: "error"`` and the reason."""
+    return {
+        "index": spec.index, "problem": spec.problem_name, "problem_file": spec.problem_file,
+        "setting": spec.setting.label, "planner": spec.setting.planner,
+        "options": spec.setting.options_with(dict(spec.budget)), "seed": spec.seed,
+        "status": rec.ERROR_STATUS, "reason": reason, "post": spec.post,
+        "problem_digest": spec.problem_digest, "time_s": None, "valid": False, "cost": None,
+        "success": False, "agrees": True, "worker": None, "host": None,
+    }
+
+
+def problem_digest(text: str) -> str:
+    """Short SHA-256 of a problem file's text."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:DIGEST_CHARS]
 
 
 def make_specs(problem_files: Sequence[str | Path], settings: Sequence[Setting],
                seeds: Sequence[int], budget: Mapping[str, Any] | None = None,
-               post: str | None = None) -> list[RunSpec]:
-    """Every problem x setting x seed, in that order (``post``: the post-processing method of every run)."""
+               post: str | None = None, examples: int = 0) -> list[RunSpec]:
+    """Every problem x setting x seed, in that order.
+
+    Each problem file is read (and validated) once here; its text goes into every spec.
+    ``post`` is the post-processing method of every run; the first ``examples`` seeds of every
+    problem x setting keep their path and trees.
+    """
     frozen_budget = tuple(sorted((budget or {}).items()))
-    combos = itertools.product(problem_files, settings, seeds)
-    return [RunSpec(i, str(p), s, int(seed), frozen_budget, post) for i, (p, s, seed) in enumerate(combos)]
+    contents = {}
+    for p in dict.fromkeys(str(p) for p in problem_files):
+        text = Path(p).read_text(encoding="utf-8")
+        contents[p] = (load_problem(p).name, text, problem_digest(text))
+    keep = set(list(seeds)[:examples])
+    combos = itertools.product((str(p) for p in problem_files), settings, seeds)
+    return [RunSpec(i, p, s, int(seed), frozen_budget, post, *contents[p], example=int(seed) in keep)
+            for i, (p, s, seed) in enumerate(combos)]
 
 
-@contextlib.contextmanager
-def _single_threaded_env() -> Iterator[None]:
-    """Set :data:`SINGLE_THREAD_ENV` to 1 while worker processes start (they inherit it)."""
-    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
-    os.environ.update({k: "1" for k in SINGLE_THREAD_ENV})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+@dataclass(frozen=True)
+class GridProgress:
+    """Where a grid stands, for a progress line.
+
+    Attributes
+    ----------
+    done
+        Runs finished in this call (records written).
+    total
+        Runs to do in this call (the grid less the runs skipped).
+    successes, errors
+        Of the ``done`` runs: accepted by the checker; recorded as ``error``.
+    skipped
+        Runs of the grid already recorded in the log (not run again).
+    workers
+        Worker processes of the runner now.
+    """
+
+    done: int
+    total: int
+    successes: int
+    errors: int
+    skipped: int
+    workers: int
 
 
-def default_workers() -> int:
-    """All cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return os.cpu_count() or 1
+class GridRun:
+    """One call of :func:`run_experiments`: resume from the log, run the rest, stream records.
+
+    Parameters
+    ----------
+    specs
+        From :func:`make_specs`.
+    runner
+        Where to run (already started).
+    planner_fn
+        The planner function (default :func:`planner.app.registry.run_planner`); picklable (a
+        module-level function) for runners in other processes.
+    log
+        The open record log (``None``: keep records in memory only).
+    examples_dir
+        Where example runs' paths and trees go (``None``: drop them).
+    """
+
+    def __init__(self, specs: Sequence[RunSpec], runner: Runner, planner_fn: PlannerFn | None,
+                 log: rec.RecordLog | None, examples_dir: Path | None = None) -> None:
+        self.specs, self.runner, self.planner_fn = list(specs), runner, planner_fn
+        self.log, self.examples_dir = log, examples_dir
+        self.records: dict[rec.RunKey, dict[str, Any]] = {}
+        self.todo: list[RunSpec] = list(specs)
+        self.skipped = 0
+        self.successes = self.errors = self.done = 0
+
+    def resume(self) -> None:
+        """Take the log's records of this grid; refuse a log of other options or problems.
+
+        Raises
+        ------
+        ValueError
+            A recorded run of the same key was made with other options, post-processing or
+            problem content.
+        """
+        if self.log is None:
+            return
+        old = rec.latest(self.log.existing())
+        todo = []
+        for spec in self.specs:
+            found = old.get(spec.key)
+            if found is None or rec.is_error(found):
+                todo.append(spec)
+                continue
+            diff = rec.incompatible(found, error_record(spec, ""))
+            if diff is not None:
+                raise ValueError(f"{self.log.path} already holds run {spec.key} with another {diff}; "
+                                 "use another output folder")
+            self.records[spec.key] = dict(found)
+        self.skipped = len(self.specs) - len(todo)
+        self.todo = todo
+
+    def progress(self) -> GridProgress:
+        """The state now."""
+        return GridProgress(self.done, len(self.todo), self.successes, self.errors, self.skipped,
+                            self.runner.workers)
+
+    def run(self, progress: Callable[[GridProgress], None] | None, stop: Stop | None) -> None:
+        """Run the specs still to do; every finished run is recorded (and logged) at once."""
+        tasks = [Task(s, self.planner_fn) for s in self.todo]
+        if progress:
+            progress(self.progress())
+        for i, outcome in self.runner.map(execute, tasks, stop):
+            self.finish(self.todo[i], outcome)
+            if progress:
+                progress(self.progress())
+
+    def finish(self, spec: RunSpec, outcome: TaskResult | Failed) -> None:
+        """Record one finished (or failed) run."""
+        if isinstance(outcome, Failed):
+            record = error_record(spec, outcome.reason)
+            log.warning("run %s recorded as error: %s", spec.key, outcome.reason)
+        else:
+            record = outcome.record
+            if spec.example and self.examples_dir is not None:
+                save_example(self.examples_dir, record, outcome.path, outcome.trees)
+        self.records[spec.key] = record
+        if self.log is not None:
+            self.log.append(record)
+        self.done += 1
+        self.successes += bool(record["success"])
+        self.errors += rec.is_error(record)
+
+    def ordered(self) -> list[dict[str, Any]]:
+        """The grid's records so far, in spec order."""
+        return [self.records[s.key] for s in self.specs if s.key in self.records]
 
 
 def run_experiments(specs: Sequence[RunSpec], workers: int | None = None,
                     planner_fn: PlannerFn | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+                    progress: Callable[[GridProgress], None] | None = None, *,
+                    runner: Runner | None = None, out_dir: str | Path | None = None,
+                    stop: Stop | None = None) -> list[dict[str, Any]]:
     """Run every spec and return the records in spec order.
 
     Parameters
@@ -283,39 +473,89 @@ def run_experiments(specs: Sequence[RunSpec], workers: int | None = None,
     specs
         From :func:`make_specs`.
     workers
-        Worker processes (default: all cores). ``1`` runs in this process. Workers are started
-        with ``spawn`` (no state inherited from the caller) and one thread each.
+        Local worker processes when no ``runner`` is given (default: all cores; ``1`` runs in
+        this process). Workers are spawned (no state inherited) and single-threaded.
     planner_fn
         The planner function (default :func:`planner.app.registry.run_planner`); must be picklable
-        (a module-level function) when ``workers > 1``.
+        (a module-level function) for runners in other processes.
     progress
-        Called as ``progress(done, total)`` after every finished run.
+        Called with a :class:`GridProgress` before the first run and after every finished run.
+    runner
+        A started :mod:`planner.app.runners` runner (e.g. a :class:`~planner.app.runners.DaskRunner`);
+        the caller closes it.
+    out_dir
+        Stream the records to ``out_dir/runs.jsonl`` (and keep example runs in
+        ``out_dir/examples``); runs already recorded there are skipped, not re-run.
+    stop
+        Set it (from a signal handler) to stop early: unfinished runs are abandoned, the
+        records of finished runs are returned (and logged).
+
+    Raises
+    ------
+    ValueError
+        ``out_dir`` holds runs of the same keys made with other options or problem contents.
     """
-    workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    total = len(specs)
-    records: list[dict[str, Any]] = []
-    if workers == 1 or total <= 1:
-        _init_worker(planner_fn)
-        try:
-            for spec in specs:
-                records.append(_run_spec(spec))
-                if progress:
-                    progress(len(records), total)
-        finally:
-            _init_worker(None)
-    else:
-        ctx = mp.get_context("spawn")
-        with _single_threaded_env():
-            pool = ctx.Pool(min(workers, total), initializer=_init_worker, initargs=(planner_fn,))
-        with pool:
-            for rec in pool.imap_unordered(_run_spec, specs):
-                records.append(rec)
-                if progress:
-                    progress(len(records), total)
-    records.sort(key=lambda r: r["index"])
-    return records
+    own = runner is None
+    if runner is None:
+        workers = default_workers() if workers is None else workers
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        runner = SequentialRunner() if len(specs) <= 1 else make_runner(None, min(workers, len(specs)))
+    record_log = None if out_dir is None else rec.RecordLog(Path(out_dir) / RUNS_FILE)
+    grid = GridRun(specs, runner, planner_fn, record_log,
+                   None if out_dir is None else Path(out_dir) / EXAMPLES_DIR)
+    grid.resume()
+    try:
+        if record_log is not None:
+            record_log.open()
+        grid.run(progress, stop)
+    finally:
+        if record_log is not None:
+            record_log.close()
+        if own:
+            runner.close()
+    return grid.ordered()
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+# ---------------------------------------------------------------------- example runs
+def example_file(examples_dir: Path, problem: str, setting: str, seed: int) -> Path:
+    """Where the path and trees of one example run are kept."""
+    return examples_dir / f"{problem}_{slugify(setting)}_seed{seed}.npz"
+
+
+def save_example(examples_dir: Path, record: Mapping[str, Any], path: np.ndarray | None,
+                 trees: Sequence[Tree]) -> Path:
+    """Keep an example run's path and trees (``.npz``, written atomically)."""
+    out = example_file(examples_dir, record["problem"], record["setting"], record["seed"])
+    arrays: dict[str, np.ndarray] = {"path": np.zeros((0, 0)) if path is None else np.asarray(path, float)}
+    for k, tree in enumerate(trees):
+        arrays[f"tree{k}_configs"] = np.asarray(tree.configs, dtype=float)
+        arrays[f"tree{k}_parents"] = np.asarray(tree.parents, dtype=np.int64)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(out) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    return out
+
+
+def load_example(file: Path) -> tuple[np.ndarray, tuple[Tree, ...]]:
+    """The path and trees kept by :func:`save_example`."""
+    with np.load(file) as data:
+        trees = []
+        k = 0
+        while f"tree{k}_configs" in data:
+            trees.append(Tree(data[f"tree{k}_configs"], data[f"tree{k}_parents"]))
+            k += 1
+        return data["path"], tuple(trees)
 
 
 # ---------------------------------------------------------------------- statistics
@@ -332,7 +572,7 @@ class Stats:
 
     @classmethod
     def of(cls, values: Sequence[float]) -> Stats:
-        v = np.asarray(values, dtype=float)
+        v = np.asarray([x for x in values if x is not None], dtype=float)
         if len(v) == 0:
             return cls(0, *(math.nan,) * 5)
         sd = float(v.std(ddof=1)) if len(v) > 1 else 0.0
@@ -352,13 +592,18 @@ class Summary:
     Attributes
     ----------
     time
-        Planning time of every run (seconds), solved or not.
+        Planning time of every finished run (seconds), solved or not (``error`` runs excluded).
     time_solved
         Planning time of the successful runs.
+    cpu
+        CPU time of every finished run in its worker (planning and re-check, seconds); no
+        values for records made without it.
     cost
-        Joints-metric cost of the successful runs (workspace units), from the checker.
+        Cost of the successful runs in the problem's metric, from the checker.
     disagreements
         Runs whose planner status (solved or not) differs from the checker's verdict.
+    errors
+        Runs recorded as ``error`` (their worker died twice, or they raised).
     """
 
     problem: str
@@ -372,6 +617,8 @@ class Summary:
     disagreements: int
     seeds: tuple[int, ...] = field(default=())
     options: dict[str, Any] = field(default_factory=dict)
+    errors: int = 0
+    cpu: Stats = field(default_factory=lambda: Stats.of([]))
 
     @property
     def success_rate(self) -> float:
@@ -390,8 +637,10 @@ class Summary:
             "  (re-checked: valid path, goal reached, target coverage reached)",
             f"time [s]       {self.time.text(3)}  (all runs)",
             f"time [s]       {self.time_solved.text(3)}  (successful runs)",
-            f"cost [joints]  {self.cost.text(1)}  (successful runs)",
+            f"cpu [s]        {self.cpu.text(3)}  (all runs, planning and re-check)",
+            f"cost           {self.cost.text(1)}  (successful runs, the problem's metric)",
             f"disagreements  {self.disagreements}  (planner's status vs the checker)",
+            f"errors         {self.errors}  (runs that could not finish; see 'reason' in {RUNS_FILE})",
         ]
         return "\n".join(lines) + "\n"
 
@@ -416,30 +665,46 @@ def summarise(records: Sequence[Mapping[str, Any]]) -> list[Summary]:
     out = []
     for (prob, setting), runs in group(records).items():
         ok = [r for r in runs if r["success"]]
+        finished = [r for r in runs if not rec.is_error(r)]
         out.append(Summary(
             problem=prob,
             problem_file=str(runs[0]["problem_file"]),
             setting=setting,
             runs=len(runs),
             successes=len(ok),
-            time=Stats.of([r["time_s"] for r in runs]),
+            time=Stats.of([r["time_s"] for r in finished]),
             time_solved=Stats.of([r["time_s"] for r in ok]),
             cost=Stats.of([r["cost"] for r in ok]),
             disagreements=sum(not r["agrees"] for r in runs),
             seeds=tuple(r["seed"] for r in runs),
             options=dict(runs[0]["options"]),
+            errors=len(runs) - len(finished),
+            cpu=Stats.of([r.get("cpu_s") for r in finished]),
         ))
     return out
 
 
-def summary_table(summaries: Sequence[Summary]) -> str:
-    """All summaries as one fixed-width table (success, median/mean time, median/mean cost)."""
-    head = ("problem", "setting", "success", "median t [s]", "mean t [s]", "median cost",
-            "mean cost")
-    rows = [head]
+def summary_table(summaries: Sequence[Summary], baseline: str | None = None) -> str:
+    """All summaries as one fixed-width table.
+
+    Columns: success, median/mean time, median CPU time, median/mean cost, errors; with a
+    ``baseline`` setting label also ``t/<baseline>``: a setting's median time (all runs) over
+    the baseline's on the same problem, measured in the same grid.
+    """
+    head = ["problem", "setting", "success", "median t [s]", "mean t [s]", "median cpu [s]",
+            "median cost", "mean cost", "errors"]
+    base = {s.problem: s.time.median for s in summaries if s.setting == baseline}
+    if baseline is not None:
+        head.insert(6, f"t/{baseline}")
+    rows = [tuple(head)]
     for s in summaries:
-        rows.append((s.problem, s.setting, f"{s.successes}/{s.runs}", _num(s.time.median, 3),
-                     _num(s.time.mean, 3), _num(s.cost.median, 1), _num(s.cost.mean, 1)))
+        row = [s.problem, s.setting, f"{s.successes}/{s.runs}", _num(s.time.median, 3),
+               _num(s.time.mean, 3), _num(s.cpu.median, 3), _num(s.cost.median, 1),
+               _num(s.cost.mean, 1), str(s.errors)]
+        if baseline is not None:
+            ref = base.get(s.problem, math.nan)
+            row.insert(6, _num(s.time.median / ref if ref > 0 else math.nan, 2))
+        rows.append(tuple(row))
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
              for r in rows]
@@ -453,7 +718,7 @@ def _num(value: float, digits: int) -> str:
 
 def time_grid(records: Sequence[Mapping[str, Any]], points: int = CURVE_POINTS) -> np.ndarray:
     """Log-spaced time limits (seconds) spanning the records' planning times."""
-    t = np.array([r["time_s"] for r in records], dtype=float)
+    t = np.array([r["time_s"] for r in records if r.get("time_s") is not None], dtype=float)
     t = t[t > 0.0]
     if len(t) == 0:
         return np.array([1e-3, 1.0])
@@ -491,47 +756,122 @@ def scatter(runs: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
             np.array([r["cost"] for r in ok], dtype=float))
 
 
+def has_progress(runs: Sequence[Mapping[str, Any]]) -> bool:
+    """Whether some run carries an anytime inspection log (``progress`` with coverages)."""
+    return any(r.get("progress") and r["progress"][0][1] is not None for r in runs)
+
+
+def progress_values(runs: Sequence[Mapping[str, Any]], times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coverage and cost of each run's best path at each time ``(R, T)``.
+
+    A run's value at ``t`` is that of its last ``progress`` entry at or before ``t``; before
+    its first entry its coverage is 0 and its cost ``nan`` (no path yet). A run without a
+    ``progress`` log contributes its final coverage and cost from its planning time on.
+    """
+    cov = np.zeros((len(runs), len(times)))
+    cost = np.full((len(runs), len(times)), math.nan)
+    for i, r in enumerate(runs):
+        log_ = r.get("progress") or ([[r["time_s"], r.get("coverage"), r.get("cost")]]
+                                     if r.get("time_s") is not None and r.get("cost") is not None else [])
+        if not log_:
+            continue
+        t = np.array([e[0] for e in log_], dtype=float)
+        k = np.searchsorted(t, times, side="right") - 1
+        has = k >= 0
+        cov[i, has] = np.array([e[1] or 0.0 for e in log_], dtype=float)[k[has]]
+        cost[i, has] = np.array([e[2] for e in log_], dtype=float)[k[has]]
+    return cov, cost
+
+
+def band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median, 25th and 75th percentile over runs (axis 0) of ``(R, T)`` values; ``nan`` ignored."""
+    out = np.full((3, values.shape[1]), math.nan)
+    finite = np.isfinite(values).any(axis=0)
+    if finite.any():
+        out[:, finite] = np.nanpercentile(values[:, finite], [50, 25, 75], axis=0)
+    return out[0], out[1], out[2]
+
+
+def progress_curves(runs: Sequence[Mapping[str, Any]], times: np.ndarray
+                    ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """``(median, q25, q75)`` over seeds of coverage and of cost (of the runs with a path) at each time."""
+    cov, cost = progress_values(runs, times)
+    return band(cov), band(cost)
+
+
+def progress_time_grid(records: Sequence[Mapping[str, Any]], points: int = CURVE_POINTS) -> np.ndarray:
+    """Linear times (seconds) from 0 to the longest run (anytime curves read best on a linear axis)."""
+    t = [r["time_s"] for r in records if r.get("time_s") is not None]
+    t += [e[0] for r in records for e in (r.get("progress") or [])]
+    return np.linspace(0.0, max(max(t, default=0.0), 1e-3) * 1.02, points)
+
+
 # ---------------------------------------------------------------------- files
-def records_jsonl(records: Sequence[Mapping[str, Any]]) -> str:
-    """One JSON object per line."""
-    return "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in records)
-
-
-def read_records(path: str | Path) -> list[dict[str, Any]]:
-    """Read a ``runs.jsonl`` file."""
-    with open(path) as fh:
-        return [json.loads(line) for line in fh if line.strip()]
-
-
-def write_outputs(out_dir: str | Path, records: Sequence[Mapping[str, Any]],
-                  plots: bool = True) -> list[Path]:
+def write_outputs(out_dir: str | Path, records: Sequence[Mapping[str, Any]], plots: bool = True,
+                  *, write_runs: bool = True, baseline: str | None = None) -> list[Path]:
     """Write the records, the summaries and (optionally) the plots into ``out_dir``.
 
-    Files: ``runs.jsonl``; ``<problem>_<setting>_summary.txt`` per problem x setting;
-    ``summary.txt`` (one table); per problem ``<problem>_success_vs_time.png``,
-    ``<problem>_cost_vs_time.png`` and ``<problem>_time_vs_cost.png``. Returns the paths.
+    Files: ``runs.jsonl`` (unless ``write_runs`` is false: :func:`run_experiments` streamed
+    it already); ``<problem>_<setting>_summary.txt`` per problem x setting; ``summary.txt``
+    (one table); per problem ``<problem>_success_vs_time.png``, ``<problem>_cost_vs_time.png``
+    and ``<problem>_time_vs_cost.png``; for anytime inspection runs also
+    ``<problem>_coverage_over_time.png`` and ``<problem>_cost_over_time.png``; per setting with
+    kept example runs ``<problem>_<setting>_trees.png``. Returns the paths.
     """
     out_dir = Path(out_dir)
-    written = [out_dir / RUNS_FILE]
-    write_text_atomic(written[0], records_jsonl(records))
+    written = []
+    if write_runs:
+        written.append(out_dir / RUNS_FILE)
+        write_text_atomic(written[0], records_jsonl(records))
     summaries = summarise(records)
     for s in summaries:
         path = out_dir / f"{s.problem}_{slugify(s.setting)}_summary.txt"
         write_text_atomic(path, s.text())
         written.append(path)
-    write_text_atomic(out_dir / "summary.txt", summary_table(summaries))
+    write_text_atomic(out_dir / "summary.txt", summary_table(summaries, baseline))
     written.append(out_dir / "summary.txt")
     if plots:
-        from planner.app import viz
+        written += write_plots(out_dir, records)
+    return written
 
-        by_problem: dict[str, dict[str, list[Mapping[str, Any]]]] = {}
-        for (prob, setting), runs in group(records).items():
-            by_problem.setdefault(prob, {})[setting] = runs
-        for prob, settings in by_problem.items():
-            times = time_grid([r for runs in settings.values() for r in runs])
-            success = {k: (times, success_curve(v, times)) for k, v in settings.items()}
-            cost = {k: (times, *cost_curve(v, times)) for k, v in settings.items()}
-            points = {k: scatter(v) for k, v in settings.items()}
-            written += viz.save_experiment_plots(out_dir / f"{prob}_", success, cost, points,
-                                                 title=prob)
+
+def write_plots(out_dir: Path, records: Sequence[Mapping[str, Any]]) -> list[Path]:
+    """The per-problem plots and the per-setting example-tree figures (see :func:`write_outputs`)."""
+    from planner.app import viz
+
+    written: list[Path] = []
+    by_problem: dict[str, dict[str, list[Mapping[str, Any]]]] = {}
+    for (prob, setting), runs in group(records).items():
+        by_problem.setdefault(prob, {})[setting] = [r for r in runs if not rec.is_error(r)]
+    for prob, settings in by_problem.items():
+        times = time_grid([r for runs in settings.values() for r in runs])
+        success = {k: (times, success_curve(v, times)) for k, v in settings.items()}
+        cost = {k: (times, *cost_curve(v, times)) for k, v in settings.items()}
+        points = {k: scatter(v) for k, v in settings.items()}
+        written += viz.save_experiment_plots(out_dir / f"{prob}_", success, cost, points, title=prob)
+        anytime = {k: v for k, v in settings.items() if has_progress(v)}
+        if anytime:
+            t = progress_time_grid([r for v in anytime.values() for r in v])
+            curves = {k: (t, *progress_curves(v, t)) for k, v in anytime.items()}
+            written += viz.save_progress_plots(out_dir / f"{prob}_", curves, title=prob)
+        written += _example_figures(out_dir, prob, settings)
+    return written
+
+
+def _example_figures(out_dir: Path, prob: str, settings: Mapping[str, Sequence[Mapping[str, Any]]]
+                     ) -> list[Path]:
+    """``<problem>_<setting>_trees.png`` for every setting with kept example runs."""
+    from planner.app import viz
+
+    written = []
+    for setting, runs in settings.items():
+        kept = [(r, example_file(out_dir / EXAMPLES_DIR, prob, setting, r["seed"])) for r in runs]
+        kept = [(r, f) for r, f in kept if f.is_file()][:EXAMPLE_RUNS]
+        if not kept:
+            continue
+        problem = load_problem(kept[0][0]["problem_file"])
+        panels = [(r, *load_example(f)) for r, f in kept]
+        path = out_dir / f"{prob}_{slugify(setting)}_trees.png"
+        viz.save_example_trees(problem, panels, path, title=f"{prob}: {setting}")
+        written.append(path)
     return written

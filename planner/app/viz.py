@@ -78,6 +78,8 @@ PNG_DPI = 150
 PNG_SIZE = (6.0, 6.4)
 #: Size of each experiment plot (inches).
 EXPERIMENT_PLOT_SIZE = (5.0, 4.2)
+#: Size of one panel of an example-trees figure (inches).
+EXAMPLE_PANEL_SIZE = (4.2, 4.9)
 #: Animation defaults: frames per second, arm motion between frames (fraction of the world's
 #: diagonal), frame cap, resolution (dots per inch) and size (inches).
 GIF_FPS = 20
@@ -570,6 +572,25 @@ def draw_time_vs_cost(ax: Axes, points: Mapping[str, tuple[np.ndarray, np.ndarra
     _legend(ax)
 
 
+def draw_band_over_time(ax: Axes, curves: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+                        ylabel: str) -> None:
+    """Median over seeds and inter-quartile band of an anytime quantity against time.
+
+    ``curves`` maps a setting label to ``(times_s, median, q25, q75)``; ``nan`` where no run
+    has a value yet. The time axis is linear (anytime runs are compared at the same instants).
+    """
+    for i, (label, (t, med, lo, hi)) in enumerate(curves.items()):
+        colour = SERIES_COLORS[i % len(SERIES_COLORS)]
+        ax.step(t, med, where="post", color=colour, label=label, linewidth=1.5)
+        ax.fill_between(t, lo, hi, step="post", color=colour, alpha=0.18, linewidth=0)
+    if not any(np.isfinite(med).any() for _, med, _, _ in curves.values()):
+        _no_data(ax)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="major", linewidth=0.4, alpha=0.5)
+    _legend(ax)
+
+
 def _time_limits(ax: Axes, times: list[np.ndarray]) -> None:
     """x limits spanning the curves' time axes (curves of only ``nan`` set no data limits)."""
     t = np.concatenate([np.asarray(v, float) for v in times]) if times else np.zeros(0)
@@ -831,9 +852,115 @@ def save_experiment_plots(out_prefix: str | Path, success: Mapping[str, Any],
     return out
 
 
+def save_progress_plots(out_prefix: str | Path, curves: Mapping[str, Any], title: str = "") -> list[Path]:
+    """Write ``<prefix>coverage_over_time.png`` and ``<prefix>cost_over_time.png``.
+
+    ``curves`` maps a setting label to ``(times_s, coverage_band, cost_band)``, each band a
+    ``(median, q25, q75)`` triple over seeds (see :func:`planner.app.experiments.progress_curves`).
+    """
+    out = []
+    for name, pick, ylabel in (("coverage_over_time", 1, "coverage of the best path: median, IQR"),
+                               ("cost_over_time", 2, "cost of the best path: median, IQR")):
+        fig = new_figure(EXPERIMENT_PLOT_SIZE)
+        ax = fig.add_subplot()
+        draw_band_over_time(ax, {k: (v[0], *v[pick]) for k, v in curves.items()}, ylabel)
+        if pick == 1:
+            ax.set_ylim(-0.02, 1.02)
+        if title:
+            ax.set_title(title, fontsize="medium")
+        path = Path(f"{out_prefix}{name}.png")
+        save_figure(fig, path)
+        out.append(path)
+    return out
+
+
+def _path_states(problem: Problem, paths: list[np.ndarray]) -> np.ndarray | None:
+    """Point states seen along any of ``paths`` (the best state over the paths); ``None`` without points."""
+    if not problem.n_points:
+        return None
+    states = np.zeros(problem.n_points, np.int8)
+    for path in paths:
+        if len(path):
+            frames = motion_frames(problem, path, TRACE_SPACING * world_diagonal(problem),
+                                   TRACE_MAX_SAMPLES)
+            states = np.maximum(states, first_seen(problem, path, frames).states(frames.s[-1]))
+    return states
+
+
+def draw_run_panel(ax: Axes, problem: Problem, path: np.ndarray, trees: tuple[Tree, ...],
+                   title: str) -> np.ndarray | None:
+    """One run on ``ax``: world (points by state), trees, start and goal, path; returns the states."""
+    states = _path_states(problem, [path])
+    draw_world(ax, problem, states=states)
+    for i, tree in enumerate(trees):
+        name = "tree" if len(trees) == 1 else ("start tree", "goal tree")[min(i, 1)]
+        draw_tree(ax, problem.arm, tree, edges=True, color=TREE_COLORS[min(i, len(TREE_COLORS) - 1)],
+                  label=f"{name} (end effector)")
+    draw_start_goal(ax, problem)
+    if len(path):
+        draw_path(ax, problem, path, ghosts=2, camera=problem.n_points > 0)
+    ax.set_title(title, fontsize="small")
+    return states
+
+
+def save_example_trees(problem: Problem, panels: list[tuple[Mapping[str, Any], np.ndarray, tuple[Tree, ...]]],
+                       out_path: str | Path, title: str = "") -> None:
+    """Write one figure of a few runs side by side: each run's trees and path.
+
+    ``panels`` holds ``(record, path, trees)`` per run (see
+    :func:`planner.app.experiments.load_example`); the panel title gives the seed and the
+    checker's verdict and cost from the record.
+    """
+    fig = new_figure((EXAMPLE_PANEL_SIZE[0] * len(panels), EXAMPLE_PANEL_SIZE[1]))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    all_states = []
+    for ax, (record, path, trees) in zip(axes, panels):
+        verdict = "success" if record.get("success") else str(record.get("status"))
+        cost = record.get("cost")
+        text = f"seed {record['seed']}: {verdict}" + ("" if cost is None else f", cost {cost:.4g}")
+        all_states.append(draw_run_panel(ax, problem, np.asarray(path, float), trees, text))
+    states = None if all_states[0] is None else np.concatenate(all_states)
+    handles, labels = axes[0].get_legend_handles_labels()
+    add_legend(axes[0], problem, states, ncol=4)
+    legend = axes[0].get_legend()
+    if legend is not None:  # one legend for the whole figure, below the panels
+        handles, labels = legend.legend_handles, [t.get_text() for t in legend.get_texts()]
+        legend.remove()
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(labels)), frameon=False,
+                   fontsize="small", handlelength=1.6, columnspacing=1.2)
+    if title:
+        fig.suptitle(title, fontsize="medium")
+    save_figure(fig, out_path)
+
+
+def show_figure(problem: Problem, paths: list[tuple[str, np.ndarray]], *, ghosts: int = DEFAULT_GHOSTS) -> Figure:
+    """The problem with one or more paths, each in its own colour; points coloured by whether
+    some path sees them (at a waypoint, or only in motion)."""
+    fig = new_figure(PNG_SIZE)
+    ax = fig.add_subplot()
+    arrays = [np.asarray(p, dtype=float) for _, p in paths]
+    states = _path_states(problem, arrays)
+    draw_world(ax, problem, states=states)
+    draw_start_goal(ax, problem, goal_arm=not paths)
+    for i, ((label, _), path) in enumerate(zip(paths, arrays)):
+        colour = SERIES_COLORS[i % len(SERIES_COLORS)] if len(paths) > 1 else TRACE_COLOR
+        arm_colour = SERIES_COLORS[i % len(SERIES_COLORS)] if len(paths) > 1 else ARM_COLOR
+        drawn = draw_path(ax, problem, path, ghosts=ghosts if len(paths) == 1 else 0, color=colour,
+                          arm_color=arm_colour, camera=problem.n_points > 0 and len(paths) == 1,
+                          label=label)
+        if len(paths) > 1:
+            drawn["end"].links.set_label(None)
+    title = problem.name
+    if states is not None:
+        title += f": {int((states == PointState.AT_WAYPOINT).sum())}/{problem.n_points} points seen"
+    ax.set_title(title, fontsize="medium")
+    add_legend(ax, problem, states, ncol=2)
+    return fig
+
+
 __all__ = [
     "MotionFrames", "draw_arm", "draw_cost_vs_time", "draw_path", "draw_start_goal",
     "draw_success_vs_time", "draw_time_vs_cost", "draw_tree", "draw_world", "first_seen",
-    "motion_frames", "plan_figure", "save_animation", "save_experiment_plots", "save_plan_png",
-    "save_problem_png",
+    "motion_frames", "plan_figure", "save_animation", "save_example_trees", "save_experiment_plots",
+    "save_plan_png", "save_problem_png", "save_progress_plots", "show_figure",
 ]

@@ -16,6 +16,8 @@ import pytest
 from PIL import Image
 
 from planner.app import experiments as ex
+from planner.app import records as rec
+from planner.app.runners import Stop
 from planner.core.pathcheck import check_path
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
@@ -167,22 +169,119 @@ def test_write_outputs(tmp_path: Path, open_files: tuple[str, str]) -> None:
 # ---------------------------------------------------------------------- the real planner
 @pytest.mark.slow
 def test_real_planner_same_records_with_one_or_two_workers(room_motion: Problem) -> None:
-    planners = pytest.importorskip("planner.app.registry")
-    assert callable(planners.run_planner)
     problem_file = str(Path(room_motion.source))
     settings = [ex.Setting("rrt-connect"), ex.Setting("rrt", (("goal_bias", 0.2),))]
     specs = ex.make_specs([problem_file], settings, range(3),
                           {"max_iterations": 300, "max_time_s": 60.0})
     one = ex.run_experiments(specs, workers=1)
     two = ex.run_experiments(specs, workers=2)
-    strip = [{k: v for k, v in r.items() if k != "time_s"} for r in one]
-    assert strip == [{k: v for k, v in r.items() if k != "time_s"} for r in two]
+    assert [rec.comparable(r) for r in one] == [rec.comparable(r) for r in two]
+    assert len({r["worker"] for r in two}) >= 1 and all(r["worker"].startswith("local:") for r in two)
     # RRT-Connect solves the room within 300 iterations for these seeds; every success is checked
     assert all(r["success"] for r in one if r["planner"] == "rrt-connect")
     for r in one:
         assert r["agrees"], r
         if r["success"]:
             assert r["valid"] and r["goal_reached"] and r["cost"] > 0
+
+
+# ---------------------------------------------------------------------- streaming, resuming, errors
+def raising_planner(problem: Problem, kind: str, options: dict[str, Any], seed: int) -> PlanResult:
+    """:func:`fake_planner`, except that seed 2 raises (a planner bug)."""
+    if seed == 2:
+        raise RuntimeError("planner bug")
+    return fake_planner(problem, kind, options, seed)
+
+
+def test_a_raising_run_is_recorded_as_error(open_files: tuple[str, str], tmp_path: Path) -> None:
+    motion_file, _ = open_files
+    specs = ex.make_specs([motion_file], [ex.Setting("fake")], range(4))
+    records = ex.run_experiments(specs, workers=1, planner_fn=raising_planner, out_dir=tmp_path / "o")
+    assert [r["seed"] for r in records] == [0, 1, 2, 3]
+    err = records[2]
+    assert err["status"] == "error" and err["reason"] == "RuntimeError: planner bug" and not err["success"]
+    assert ex.read_records(tmp_path / "o" / "runs.jsonl") == records
+    (summary,) = ex.summarise(records)
+    assert summary.errors == 1 and summary.time.n == 3 and "errors         1" in summary.text()
+    # a second call re-runs only the error (now with a planner that works) and appends it
+    again = ex.run_experiments(specs, workers=1, planner_fn=fake_planner, out_dir=tmp_path / "o")
+    assert again[2]["status"] == "timeout" and again[:2] == records[:2]
+    assert len(ex.read_records(tmp_path / "o" / "runs.jsonl")) == 5
+
+
+def test_stop_keeps_finished_runs_and_resume_runs_only_the_rest(open_files: tuple[str, str],
+                                                                 tmp_path: Path) -> None:
+    motion_file, points_file = open_files
+    specs = ex.make_specs([motion_file, points_file], [ex.Setting("fake")], range(5))
+    out = tmp_path / "o"
+    stop = Stop()
+    seen: list[ex.GridProgress] = []
+
+    def progress(state: ex.GridProgress) -> None:
+        seen.append(state)
+        if state.done == 4:
+            stop.request()  # as the first Ctrl-C does
+
+    first = ex.run_experiments(specs, workers=1, planner_fn=fake_planner, out_dir=out, stop=stop,
+                               progress=progress)
+    assert len(first) == 4 and seen[-1].done == 4 and seen[-1].total == 10
+    states: list[ex.GridProgress] = []
+    second = ex.run_experiments(specs, workers=1, planner_fn=fake_planner, out_dir=out, progress=states.append)
+    assert states[0].skipped == 4 and states[-1].done == 6 and states[-1].total == 6
+    lines = ex.read_records(out / "runs.jsonl")
+    assert len(lines) == 10 and len({rec.run_key(r) for r in lines}) == 10  # nothing ran twice
+    full = ex.run_experiments(specs, workers=1, planner_fn=fake_planner)
+    assert [rec.comparable(r) for r in second] == [rec.comparable(r) for r in full]
+
+
+def test_resume_refuses_a_log_of_other_options(open_files: tuple[str, str], tmp_path: Path) -> None:
+    motion_file, _ = open_files
+    out = tmp_path / "o"
+    ex.run_experiments(ex.make_specs([motion_file], [ex.Setting("fake")], range(2), {"max_iterations": 5}),
+                       workers=1, planner_fn=fake_planner, out_dir=out)
+    other = ex.make_specs([motion_file], [ex.Setting("fake")], range(2), {"max_iterations": 6})
+    with pytest.raises(ValueError, match="another options"):
+        ex.run_experiments(other, workers=1, planner_fn=fake_planner, out_dir=out)
+
+
+def test_an_unfinished_last_line_is_dropped(tmp_path: Path) -> None:
+    path = tmp_path / "runs.jsonl"
+    path.write_text('{"a": 1}\n{"a": 2')  # a writer killed mid-line
+    with rec.RecordLog(path) as log:
+        assert log.existing() == [{"a": 1}]
+        log.append({"a": 3})
+    assert ex.read_records(path) == [{"a": 1}, {"a": 3}]
+
+
+def test_comparable_drops_timing_place_and_progress_times() -> None:
+    r = {"seed": 1, "time_s": 0.5, "cpu_s": 0.4, "worker": "local:1", "host": "h", "cost": 2.0,
+         "progress": [[0.1, 0.5, 10.0], [0.3, 1.0, 12.0]]}
+    assert rec.comparable(r) == {"seed": 1, "cost": 2.0, "progress": [[0.5, 10.0], [1.0, 12.0]]}
+
+
+def test_progress_curves_from_known_logs() -> None:
+    runs = [{"time_s": 3.0, "progress": [[1.0, 0.5, 100.0], [2.0, 1.0, 80.0]]},
+            {"time_s": 3.0, "progress": [[0.5, 0.25, 50.0]]},
+            {"time_s": 3.0, "progress": [[2.5, 0.75, 60.0]]}]
+    assert ex.has_progress(runs) and not ex.has_progress([{"progress": [[0.1, None, 3.0]]}])
+    times = np.array([0.0, 1.0, 2.0, 3.0])
+    cov, cost = ex.progress_values(runs, times)
+    np.testing.assert_allclose(cov, [[0, 0.5, 1.0, 1.0], [0, 0.25, 0.25, 0.25], [0, 0, 0, 0.75]])
+    assert np.isnan(cost[0, 0]) and cost[0, 2] == 80.0 and cost[2, 3] == 60.0
+    (cmed, clo, chi), (kmed, _, _) = ex.progress_curves(runs, times)
+    np.testing.assert_allclose(cmed, [0.0, 0.25, 0.25, 0.75])
+    assert clo[3] == 0.5 and chi[3] == pytest.approx(0.875)
+    assert np.isnan(kmed[0]) and kmed[1] == 75.0 and kmed[3] == 60.0  # runs without a path are left out
+
+
+def test_summary_table_ratio_to_a_baseline() -> None:
+    runs = [{"problem": "p", "problem_file": "p.json", "setting": s, "seed": k, "options": {},
+             "time_s": t, "success": True, "cost": 1.0, "agrees": True, "cpu_s": t / 2}
+            for s, ts in (("a", [1.0, 2.0, 3.0]), ("b", [4.0, 4.0, 4.0])) for k, t in enumerate(ts)]
+    table = ex.summary_table(ex.summarise(runs), baseline="a").splitlines()
+    assert "t/a" in table[0] and "median cpu [s]" in table[0]
+    assert table[2].split()[6] == "1.00" and table[3].split()[6] == "2.00"
+    assert table[3].split()[5] == "2.000"  # median CPU time
 
 
 # ---------------------------------------------------------------------- the CLI

@@ -256,3 +256,25 @@ def test_default_spacing_scales_with_the_world(tmp_path: Path, room_motion: Prob
     big_n = viz.save_animation(room_motion, path, tmp_path / "big.gif", max_frames=500, dpi=12)
     small_n = viz.save_animation(small, path, tmp_path / "small.gif", max_frames=500, dpi=12)
     assert small_n == big_n > 20
+
+
+def test_example_trees_and_progress_plots(tmp_path, room_motion) -> None:
+    from PIL import Image
+
+    from planner.app import viz
+    from planner.core.result import Tree
+
+    path = np.array([room_motion.start, room_motion.start + 0.1])
+    tree = Tree(np.array([room_motion.start, room_motion.start + 0.1]), np.array([-1, 0]))
+    panels = [({"seed": s, "success": s != 1, "status": "timeout", "cost": 12.5}, path, (tree,))
+              for s in range(3)]
+    out = tmp_path / "trees.png"
+    viz.save_example_trees(room_motion, panels, out, title="t")
+    with Image.open(out) as im:
+        width, height = im.size
+    assert width > 2.5 * height  # three panels side by side
+    t = np.linspace(0.0, 1.0, 5)
+    band = (np.array([0, 0.2, 0.5, 1, 1.0]), np.zeros(5), np.ones(5))
+    written = viz.save_progress_plots(tmp_path / "p_", {"a": (t, band, band)}, title="p")
+    assert [p.name for p in written] == ["p_coverage_over_time.png", "p_cost_over_time.png"]
+    assert all(p.is_file() for p in written)

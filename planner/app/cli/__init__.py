@@ -15,7 +15,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from planner.app.cli import bench, check, info, plan, smooth, viewpoint
+from planner.app.cli import bench, check, info, plan, roadmap, show, smooth, viewpoint
 from planner.app.cli.common import EXIT_INPUT, EXIT_INVALID, Parser
 from planner.app.cli.session import SIGNAL_EXIT_BASE
 from planner.files.errors import InputError
@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
-    for command in (info, check, plan, bench, smooth, viewpoint):
+    for command in (info, check, plan, bench, roadmap, show, smooth, viewpoint):
         command.add_parser(sub)
     return parser
 
