@@ -167,15 +167,13 @@ class InspectionOptions:
 
 #: Starts per viewpoint solve when planning: few, since a failed target is simply retried later.
 PLANNING_VIEWPOINT_STARTS = 3
-#: IPOPT iterations per start of a planning viewpoint solve.
-PLANNING_VIEWPOINT_ITERATIONS = 100
 #: Time cap of one planning viewpoint solve (seconds): a safety net far above a normal solve
-#: (median ~0.02 s, slowest ~0.3 s on the bundled problems), so the counts above decide.
+#: (median ~0.02 s, slowest ~0.3 s on the bundled problems), so the counts decide.
 PLANNING_VIEWPOINT_TIME_CAP_S = 5.0
-#: Viewpoint-solver options used by the planner when none are given: bounded by counts, so
+#: Viewpoint-solver options used by the planner when none are given: bounded by counts (the
+#: starts above times the solver's own iterations per start, ``ViewpointOptions.max_iter``), so
 #: results depend on the seed only, not on the machine's speed.
 PLANNING_VIEWPOINT = ViewpointOptions(max_starts=PLANNING_VIEWPOINT_STARTS,
-                                      max_iter=PLANNING_VIEWPOINT_ITERATIONS,
                                       max_time_s=PLANNING_VIEWPOINT_TIME_CAP_S)
 #: IPOPT's return status when its wall-time limit stopped it.
 IPOPT_WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"
