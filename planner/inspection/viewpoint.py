@@ -31,12 +31,14 @@ baseline of ``scripts/bench_viewpoint.py``.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import math
 import os
 import tempfile
 import time
 import weakref
+from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import Enum
@@ -46,6 +48,7 @@ import casadi as ca
 import numpy as np
 
 from planner.core.arm import Arm, wrap_angle
+from planner.core.budget import Deadline, resolve
 from planner.core.metrics import joint_delta, normalise
 from planner.core.problem import Problem
 from planner.core.symbolic import (
@@ -102,6 +105,17 @@ MAX_SAMPLE_BATCH = 16 * SAMPLE_BATCH
 VISIBLE_COST = 1.0
 #: Samples drawn when looking for one random valid start before giving up.
 RANDOM_START_SAMPLES = 20 * SAMPLE_BATCH
+#: Targets whose reference-free solve data (shortlist, visibility check) a solver keeps.
+TARGET_CACHE_SIZE = 2048
+#: How a failed result cut short by a time cap begins its reason.
+TIME_REASON = "time budget used up"
+#: Default solver iterations per start: the SQP needs a median of 7-14 here, and 15 or 50
+#: give the same verified success (``scripts/bench_viewpoint.py``).
+DEFAULT_MAX_ITER = 20
+#: IPOPT iterations of a rescue solve (the issue-4 default of the IPOPT solver).
+RESCUE_MAX_ITER = 100
+#: Backtracking steps of the SQP's line search (CasADi's default).
+SQP_LINE_SEARCH_STEPS = 3
 
 
 class ViewpointMode(str, Enum):
@@ -114,6 +128,17 @@ class ViewpointMode(str, Enum):
     #: the seed's baseline: fixed-step gradient descent on ``J`` from the reference, without
     #: constraints, stopped at ``J < 1``.
     GRADIENT = "gradient"
+
+
+class NlpMethod(str, Enum):
+    """The NLP solver (both ship with CasADi)."""
+
+    #: CasADi's ``sqpmethod``: SQP with a limited-memory BFGS Hessian, QPs by DAQP (default:
+    #: ~0.1 ms per iteration here, measured ~3x cheaper per start than IPOPT at the same
+    #: verified success, ``scripts/bench_viewpoint.py``).
+    SQP = "sqp"
+    #: IPOPT (interior point, exact Hessian, MUMPS): about 1.5 ms fixed cost per call.
+    IPOPT = "ipopt"
 
 
 class Symbolics(str, Enum):
@@ -148,15 +173,22 @@ class ViewpointOptions:
     max_starts
         Starts tried per solve before giving up.
     max_time_s
-        Wall-clock budget of one solve (seconds): no start begins after it, and IPOPT's own
-        wall-time limit per start is set to it.
+        Wall-clock cap of one solve (seconds): no start begins after it, and IPOPT's own
+        wall-time limit per start is set to it. Work is bounded by ``max_starts`` and
+        ``max_iter`` (counts); this is only a safety cap.
+    method
+        The NLP solver: SQP (default) or IPOPT.
     max_iter
-        IPOPT iterations per start.
+        Solver iterations per start (SQP or IPOPT).
+    dual_tol
+        SQP: it stops once the gradient of the Lagrangian is below this (radians squared per
+        radian, the objective's unit) and the constraints are violated by at most
+        :data:`ACCEPTABLE_VIOLATION_FRACTION` of the clearance (which absorbs it; the exact
+        check has the last word anyway).
     tol, acceptable_tol, acceptable_iter
-        IPOPT convergence tolerances (of the NLP in units of the reach): IPOPT stops at
+        IPOPT's convergence tolerances (of the NLP in units of the reach): it stops at
         ``tol``, or after ``acceptable_iter`` consecutive iterates within ``acceptable_tol``
-        whose constraints are violated by at most :data:`ACCEPTABLE_VIOLATION_FRACTION` of the
-        clearance (which absorbs it; the exact check has the last word anyway).
+        whose constraints are violated by at most that much.
     mu_strategy
         IPOPT barrier update, ``"adaptive"`` (measured fastest here) or ``"monotone"``.
     reference_weight
@@ -165,6 +197,16 @@ class ViewpointOptions:
         Expression type of the NLP.
     jit
         Compile the NLP's functions with CasADi's JIT (needs a C compiler; see the benchmark).
+    rescues
+        SQP only: when the SQP's answer from a start fails the exact check, IPOPT solves again
+        from the same start (more robust, ~3x the cost of an SQP solve), for at most this many
+        starts per solve (0: never).
+    rescue_iter
+        IPOPT iterations of a rescue.
+    fallback
+        When every start failed, answer with the best constructive candidate that the exact
+        check says sees the target (it is valid and sees it, but is not optimised toward
+        ``q_ref``); ``False``: fail instead.
     pool_size
         Valid configurations sampled once per solver to rank constructive starts from.
     pool_seed
@@ -174,7 +216,8 @@ class ViewpointOptions:
     gd_iterations
         Gradient-descent baseline: iterations per start.
     ipopt_options
-        Extra IPOPT options as ``(name, value)`` pairs, e.g. ``(("mu_oracle", "loqo"),)``.
+        Extra options of the NLP solver as ``(name, value)`` pairs: IPOPT's (without the
+        ``ipopt.`` prefix, e.g. ``(("mu_oracle", "loqo"),)``) or ``sqpmethod``'s.
     """
 
     mode: ViewpointMode = ViewpointMode.CONSTRAINT
@@ -183,7 +226,9 @@ class ViewpointOptions:
     standoff: float | None = None
     max_starts: int = 10
     max_time_s: float = 2.0
-    max_iter: int = 100
+    method: NlpMethod = NlpMethod.SQP
+    max_iter: int = DEFAULT_MAX_ITER
+    dual_tol: float = 1e-2
     tol: float = 1e-3
     acceptable_tol: float = 1e-2
     acceptable_iter: int = 3
@@ -191,6 +236,9 @@ class ViewpointOptions:
     reference_weight: float = 1e-3
     symbolics: Symbolics = Symbolics.SX
     jit: bool = False
+    rescues: int = 1
+    rescue_iter: int = RESCUE_MAX_ITER
+    fallback: bool = True
     pool_size: int = DEFAULT_POOL_SIZE
     pool_seed: int = 0
     gd_step: float = 0.01
@@ -200,16 +248,19 @@ class ViewpointOptions:
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", ViewpointMode(self.mode))
         object.__setattr__(self, "symbolics", Symbolics(self.symbolics))
+        object.__setattr__(self, "method", NlpMethod(self.method))
         if not 0.0 <= self.margin < 1.0:
             raise ValueError(f"margin must be in [0, 1), got {self.margin}")
         for name in ("clearance", "standoff"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be a non-negative number of workspace units or None, got {v}")
-        for name in ("max_starts", "max_iter", "acceptable_iter", "pool_size", "gd_iterations"):
+        if self.rescues < 0:
+            raise ValueError(f"rescues must be >= 0, got {self.rescues}")
+        for name in ("max_starts", "max_iter", "rescue_iter", "acceptable_iter", "pool_size", "gd_iterations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("max_time_s", "tol", "acceptable_tol", "gd_step"):
+        for name in ("max_time_s", "dual_tol", "tol", "acceptable_tol", "gd_step"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.mu_strategy not in ("adaptive", "monotone"):
@@ -242,6 +293,10 @@ class ViewpointResult:
         IPOPT's return status of the last start (``""`` when none ran).
     reason
         ``"ok"``, or one line on why the solve failed.
+    origin
+        Where a found ``config`` comes from: ``"nlp"`` (a local solve), ``"reference"`` (``q_ref``
+        already saw the target within the margin) or ``"start"`` (every solve failed; the best
+        constructive start that sees the target).
     """
 
     config: np.ndarray | None
@@ -252,6 +307,7 @@ class ViewpointResult:
     starts_used: int
     ipopt_status: str
     reason: str = "ok"
+    origin: str = "nlp"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields (``config`` as a list or ``None``, ``J`` ``None`` when infinite)."""
@@ -259,7 +315,7 @@ class ViewpointResult:
                 "success": self.success, "J": self.J if math.isfinite(self.J) else None,
                 "solve_time_s": self.solve_time_s, "iterations": self.iterations,
                 "starts_used": self.starts_used, "ipopt_status": self.ipopt_status,
-                "reason": self.reason}
+                "reason": self.reason, "origin": self.origin}
 
 
 def viewing_cost(arm: Arm, q: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -287,6 +343,8 @@ class _Nlp:
     """A built NLP: solver, initial-guess function, bounds and the named parameters."""
 
     solver: ca.Function
+    #: IPOPT on the same NLP when the SQP's answers are rescued (:attr:`ViewpointOptions.rescues`).
+    rescue: ca.Function | None
     init: ca.Function
     lbx: np.ndarray
     ubx: np.ndarray
@@ -306,6 +364,27 @@ class _Query:
     q_ref: np.ndarray | None
     #: Viewing margin (dimensionless, ``[0, 1)``).
     margin: float
+
+
+@dataclass(frozen=True, eq=False)
+class _TargetData:
+    """What a solve needs of one target independently of the reference (cached per solver)."""
+
+    #: Why the target cannot be seen for sure (:meth:`ViewpointSolver.unreachable_reason`).
+    reason: str | None
+    #: The exact visibility check of the target.
+    check: Visibility
+    #: Constructive candidates ``(k, n)`` (radians): :meth:`ViewpointSolver.aim_at` when valid,
+    #: then the pool shortlist; all valid.
+    cand: np.ndarray
+    #: Their viewing costs ``(k,)`` (dimensionless).
+    J: np.ndarray
+    #: Whether their sight segments are blocked by an obstacle ``(k,)``.
+    blocked: np.ndarray
+    #: Whether they see the target (exact check) ``(k,)``.
+    good: np.ndarray
+    #: Target-side margin of the sight segment per piece (units of the reach).
+    margins: np.ndarray
 
 
 class _NamedParamsBuilder(NLPBuilder):
@@ -366,6 +445,7 @@ class ViewpointSolver:
         self._pool_q = self.random_valid(rng, o.pool_size, POOL_SAMPLES_PER_ENTRY * o.pool_size)
         self._pool_ee = arm.end_effector(self._pool_q)
         self._pool_heading = arm.heading(self._pool_q)
+        self._targets: OrderedDict[bytes, _TargetData] = OrderedDict()
         self._nlp = None if o.mode is ViewpointMode.GRADIENT else self._build_nlp()
         #: Time spent building the solver (seconds).
         self.build_time_s = time.perf_counter() - t0
@@ -405,11 +485,14 @@ class ViewpointSolver:
         pts, heading = forward_kinematics(arm, q)
         objective = self._add_viewing(b, q, q_ref, margin, pts, heading, target)
         self._add_clearances(b, pts, target, target_margin)
-        solver = self._nlpsol(b.nlp(objective))
+        nlp = b.nlp(objective)
+        solver = self._nlpsol(nlp, o.method)
+        rescue = self._nlpsol(nlp, NlpMethod.IPOPT) if o.method is NlpMethod.SQP and o.rescues else None
         init = b.init_function()
         if o.symbolics is not Symbolics.SX:
             init = init.expand()
-        return _Nlp(solver=solver, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg, params=b.layout)
+        return _Nlp(solver=solver, rescue=rescue, init=init, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg,
+                    params=b.layout)
 
     def _add_viewing(self, b: NLPBuilder, q: Any, q_ref: Any, margin: Any, pts: list[Point2], heading: Any,
                      target: Point2) -> Any:
@@ -447,25 +530,50 @@ class ViewpointSolver:
             for j in range(n - 1):
                 clear_of_each_other(b, f"sight_link{j}", [pts[-1], target], [pts[j], pts[j + 1]], c)
 
+    @property
+    def _violation_tol(self) -> float:
+        """Constraint violation the solvers may stop at (units of the reach)."""
+        return max(ACCEPTABLE_VIOLATION_FRACTION * self.clearance / self.scale, MIN_VIOLATION_TOL)
+
+    def _sqp_options(self) -> dict[str, Any]:
+        """The ``nlpsol`` options of a silent ``sqpmethod``: L-BFGS Hessian, DAQP for the QPs."""
+        o = self.options
+        opts: dict[str, Any] = {
+            "qpsol": "daqp", "qpsol_options": {"error_on_fail": False}, "error_on_fail": False,
+            "hessian_approximation": "limited-memory", "max_iter": o.max_iter, "tol_du": o.dual_tol,
+            "tol_pr": self._violation_tol, "max_iter_ls": SQP_LINE_SEARCH_STEPS,
+            "print_header": False, "print_iteration": False, "print_status": False, "print_time": False}
+        if o.symbolics is Symbolics.MX_EXPAND:
+            opts["expand"] = True
+        if o.method is NlpMethod.SQP:
+            opts.update(dict(o.ipopt_options))
+        return opts
+
     def _ipopt_options(self) -> dict[str, Any]:
         """The ``nlpsol`` options: silent IPOPT with the options' budgets and tolerances."""
         o = self.options
-        violation_tol = max(ACCEPTABLE_VIOLATION_FRACTION * self.clearance / self.scale, MIN_VIOLATION_TOL)
-        return ipopt_options(max_iter=o.max_iter, max_wall_time_s=o.max_time_s, tol=o.tol,
+        violation_tol = self._violation_tol
+        max_iter = o.max_iter if o.method is NlpMethod.IPOPT else o.rescue_iter
+        return ipopt_options(max_iter=max_iter, max_wall_time_s=o.max_time_s, tol=o.tol,
                              acceptable_tol=o.acceptable_tol, expand=o.symbolics is Symbolics.MX_EXPAND,
-                             extra=o.ipopt_options, acceptable_iter=o.acceptable_iter,
+                             extra=o.ipopt_options if o.method is NlpMethod.IPOPT else (),
+                             acceptable_iter=o.acceptable_iter,
                              acceptable_constr_viol_tol=violation_tol, mu_strategy=o.mu_strategy)
 
-    def _nlpsol(self, nlp: dict[str, Any]) -> ca.Function:
-        """IPOPT on ``nlp``, its functions compiled by CasADi's JIT when the options ask."""
-        opts = self._ipopt_options()
+    def _nlpsol(self, nlp: dict[str, Any], method: NlpMethod) -> ca.Function:
+        """The solver ``method`` on ``nlp``, its functions compiled by CasADi's JIT when the
+        options ask."""
+        if method is NlpMethod.SQP:
+            plugin, opts = "sqpmethod", self._sqp_options()
+        else:
+            plugin, opts = "ipopt", self._ipopt_options()
         if not self.options.jit:
-            return ca.nlpsol("viewpoint", "ipopt", nlp, opts)
+            return ca.nlpsol("viewpoint", plugin, nlp, opts)
         jit_name = f"viewpoint_jit_{os.getpid()}_{id(self)}"
         jit_dir = os.path.join(tempfile.gettempdir(), "")
         opts.update({"jit": True, "compiler": "shell", "jit_name": jit_name, "jit_temp_suffix": False,
                      "jit_options": {"flags": list(JIT_FLAGS), "directory": jit_dir}})
-        solver = ca.nlpsol("viewpoint", "ipopt", nlp, opts)
+        solver = ca.nlpsol("viewpoint", plugin, nlp, opts)
         # CasADi 3.8 writes the generated source to the working directory but cleans it up
         # (at exit) in the compiler's directory: move it there
         with contextlib.suppress(OSError):
@@ -488,7 +596,8 @@ class ViewpointSolver:
         return None
 
     def solve(self, target: np.ndarray, q_ref: np.ndarray | None = None,
-              rng: np.random.Generator | None = None, margin: float | None = None) -> ViewpointResult:
+              rng: np.random.Generator | None = None, margin: float | None = None,
+              deadline: Deadline | None = None) -> ViewpointResult:
         """Find a valid configuration that sees ``target``.
 
         Parameters
@@ -504,6 +613,8 @@ class ViewpointSolver:
             ``None``: ``numpy.random.default_rng(DEFAULT_START_SEED)``.
         margin
             Viewing margin of this solve (``J <= 1 - margin``); ``None``: the options' margin.
+        deadline
+            No further start begins once it expired (on top of ``max_time_s``); ``None``: none.
 
         Returns
         -------
@@ -513,11 +624,11 @@ class ViewpointSolver:
         """
         t0 = time.perf_counter()
         query = self._query(target, q_ref, margin)
-        why = self.unreachable_reason(query.target)
-        if why is not None:
-            return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, 0, 0, "", why)
+        data = self._target_data(query.target)
+        if data.reason is not None:
+            return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, 0, 0, "", data.reason)
         rng = rng if rng is not None else np.random.default_rng(DEFAULT_START_SEED)
-        return self._search(query, rng, t0)
+        return _Search(self, query, data, rng, t0, resolve(deadline, self.options.max_time_s)).run()
 
     def _query(self, target: np.ndarray, q_ref: np.ndarray | None, margin: float | None) -> _Query:
         """The checked inputs of one solve (``ValueError`` for a bad target, reference or margin)."""
@@ -531,47 +642,20 @@ class ViewpointSolver:
             raise ValueError(f"margin must be in [0, 1), got {margin}")
         return _Query(target=target, q_ref=q_ref, margin=margin)
 
-    def _search(self, query: _Query, rng: np.random.Generator, t0: float) -> ViewpointResult:
-        """Try the starts in order until one gives a verified viewpoint or the budgets run out."""
-        o, target = self.options, query.target
-        check = Visibility(self.arm, self.world, target[None, :])
-        target_s = target / self.scale
-        target_margins = self._target_margins(target_s)
-        deadline = t0 + o.max_time_s
-        iterations, status, used = 0, "", 0
-        reason = f"no verified viewpoint from {o.max_starts} start(s)"
-        for start in self._starts(target, query.q_ref, rng, check):
-            if time.perf_counter() >= deadline:
-                reason = f"time budget of {o.max_time_s:g} s used up after {used} start(s)"
-                break
-            used += 1
-            if self._nlp is None:
-                q, its = self._descend(start, target)
-            else:
-                ref = query.q_ref if query.q_ref is not None else start
-                q, its, status = self._run_nlp(start, target_s, ref, query.margin, target_margins)
-            iterations += its
-            q = normalise(self.arm, q)
-            if np.isfinite(q).all() and self.validity.is_valid(q) and check.seen(q)[0]:
-                J = float(viewing_cost(self.arm, q, target))
-                return ViewpointResult(q, True, J, time.perf_counter() - t0, iterations, used, status)
-            if used >= o.max_starts:
-                break
-        else:
-            reason = f"no valid start found after {used} start(s)"
-        log.debug("viewpoint of (%g, %g) failed: %s", target[0], target[1], reason)
-        return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, iterations, used,
-                               status, reason)
-
     def _run_nlp(self, start: np.ndarray, target_s: np.ndarray, q_ref: np.ndarray, margin: float,
-                 target_margins: np.ndarray) -> tuple[np.ndarray, int, str]:
-        """One IPOPT solve from ``start``; returns the joint angles, iterations and status."""
+                 target_margins: np.ndarray, rescue: bool = False) -> tuple[np.ndarray, int, str]:
+        """One NLP solve from ``start`` (by the rescue solver when ``rescue``); returns the joint
+        angles, iterations and status."""
         nlp = self._nlp
+        solver = nlp.rescue if rescue else nlp.solver
         p = nlp.params.pack(target=target_s, q_ref=q_ref, margin=margin, target_margin=target_margins)
         args: dict[str, Any] = {"x0": nlp.init(start, p), "p": p, "lbx": nlp.lbx, "ubx": nlp.ubx,
                                 "lbg": nlp.lbg, "ubg": nlp.ubg}
-        sol = nlp.solver(**args)
-        stats = nlp.solver.stats()
+        sol = solver(**args)
+        try:
+            stats = solver.stats()
+        except RuntimeError:  # CasADi's sqpmethod cannot report some early stops
+            stats = {}
         q = np.asarray(sol["x"]).ravel()[: self.arm.n_joints]
         return q, int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
 
@@ -616,27 +700,77 @@ class ViewpointSolver:
 
         Candidates: the :data:`POOL_SHORTLIST` pool configurations of lowest viewing cost ``J``,
         and :meth:`aim_at` and ``q_ref`` when valid. Candidates that already see the target
-        (exact check; ``check`` is a :class:`Visibility` of the target, built when ``None``) come
-        first, nearest to ``q_ref`` first; the rest follow by ``J``, plus
-        :data:`OCCLUSION_PENALTY` when the sight segment is blocked by an obstacle.
+        (exact check) come first, nearest to ``q_ref`` first; the rest follow by ``J``, plus
+        :data:`OCCLUSION_PENALTY` when the sight segment is blocked by an obstacle. ``check``
+        is accepted for compatibility and unused: the solver keeps its own per target.
         """
-        J = self._pool_cost(target)
-        short = min(POOL_SHORTLIST, len(J))
-        idx = np.argpartition(J, short - 1)[:short] if short < len(J) else np.arange(len(J))
-        extra = np.array([self.aim_at(target)] + ([q_ref] if q_ref is not None else []))
-        extra = extra[self.validity.is_valid(extra)]  # pool configurations are valid already
-        cand = np.vstack((extra, self._pool_q[idx]))
-        ee = np.vstack((self.arm.end_effector(extra).reshape(-1, 2), self._pool_ee[idx]))
-        J = np.concatenate((viewing_cost(self.arm, extra, target).reshape(-1), J[idx]))
+        target = np.asarray(target, dtype=float).reshape(2)
+        return self._rank(self._target_data(target), q_ref)[0][:count]
+
+    def _target_data(self, target: np.ndarray) -> _TargetData:
+        """The reference-free part of a solve for ``target``, from the solver's cache.
+
+        A pure function of the target and the built solver, so a cache hit changes nothing but
+        the time; the least recently used entries go beyond :data:`TARGET_CACHE_SIZE`.
+        """
+        key = target.tobytes()
+        data = self._targets.get(key)
+        if data is not None:
+            self._targets.move_to_end(key)
+            return data
+        data = self._new_target_data(target)
+        self._targets[key] = data
+        if len(self._targets) > TARGET_CACHE_SIZE:
+            self._targets.popitem(last=False)
+        return data
+
+    def _new_target_data(self, target: np.ndarray) -> _TargetData:
+        """Unreachable reason, exact visibility check, ranked pool shortlist and target margins."""
+        reason = self.unreachable_reason(target)
+        check = Visibility(self.arm, self.world, target[None, :])
+        if reason is not None:
+            empty = np.zeros((0, self.arm.n_joints))
+            return _TargetData(reason, check, empty, np.zeros(0), np.zeros(0, bool), np.zeros(0, bool),
+                               np.zeros(0))
+        pool_J = self._pool_cost(target)
+        short = min(POOL_SHORTLIST, len(pool_J))
+        idx = np.argpartition(pool_J, short - 1)[:short] if short < len(pool_J) else np.arange(len(pool_J))
+        aim = self.aim_at(target)[None]
+        aim = aim[self.validity.is_valid(aim)]  # pool configurations are valid already
+        cand = np.vstack((aim, self._pool_q[idx]))
+        ee = np.vstack((self.arm.end_effector(aim).reshape(-1, 2), self._pool_ee[idx]))
+        J = np.concatenate((viewing_cost(self.arm, aim, target).reshape(-1), pool_J[idx]))
         blocked = self.world.segments_blocked(ee, np.broadcast_to(target, ee.shape))
-        check = check if check is not None else Visibility(self.arm, self.world, target[None, :])
         good = check.seen(cand)[:, 0]
+        if not good.any():
+            # a hard target: the whole pool is checked once (a few ms, cached with the target)
+            seeing = np.flatnonzero(check.seen(self._pool_q)[:, 0])
+            seeing = seeing[np.argsort(pool_J[seeing], kind="stable")][:POOL_SHORTLIST]
+            cand = np.vstack((cand, self._pool_q[seeing]))
+            J = np.concatenate((J, pool_J[seeing]))
+            blocked = np.concatenate((blocked, np.zeros(len(seeing), dtype=bool)))
+            good = np.concatenate((good, np.ones(len(seeing), dtype=bool)))
+        return _TargetData(None, check, cand, J, blocked, good, self._target_margins(target / self.scale))
+
+    def _rank(self, data: _TargetData, q_ref: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All constructive candidates best first (see :meth:`ranked_starts`): ``q_ref`` (when
+        valid) and the target's shortlist, whether each is valid and sees the target (exact
+        checks), and their viewing costs ``J``."""
+        cand, J, blocked, good = data.cand, data.J, data.blocked, data.good
+        if q_ref is not None and self.validity.is_valid(q_ref):
+            target = data.check.points[0]
+            ee = self.arm.end_effector(q_ref)
+            cand = np.vstack((q_ref, cand))
+            J = np.concatenate((viewing_cost(self.arm, q_ref, target).reshape(1), J))
+            blocked = np.concatenate((self.world.segments_blocked(ee, target).reshape(1), blocked))
+            good = np.concatenate((data.check.seen(q_ref).reshape(1), good))
         score = J + OCCLUSION_PENALTY * blocked
         if q_ref is not None and good.any():
             d = joint_delta(self.arm, cand, q_ref)
             # negative scores put the candidates that see the target first, the nearest first
             score = np.where(good, -1.0 / (1.0 + (d * d).sum(axis=1)), score)
-        return cand[np.argsort(score, kind="stable")[:count]]
+        order = np.argsort(score, kind="stable")
+        return cand[order], good[order], J[order]
 
     def _pool_cost(self, target: np.ndarray) -> np.ndarray:
         """Viewing cost of every pool configuration; ``inf`` beyond the range when enough are
@@ -669,22 +803,100 @@ class ViewpointSolver:
             have += len(ok)
         return np.concatenate(found)[:count]
 
-    def _starts(self, target: np.ndarray, q_ref: np.ndarray | None, rng: np.random.Generator,
-                check: Visibility) -> Iterator[np.ndarray]:
-        """Starts in order: the constructive ones (:meth:`ranked_starts`), then random valid ones.
-
-        The gradient-descent baseline starts, as the seed did, from the reference itself.
-        """
-        if self._nlp is None:
-            if q_ref is not None:
-                yield q_ref
-        else:
-            yield from self.ranked_starts(target, self.options.max_starts, q_ref, check)
+    def random_starts(self, rng: np.random.Generator) -> Iterator[np.ndarray]:
+        """Random valid configurations, one at a time, until sampling finds none."""
         while True:
             q = self.random_valid(rng, 1)
             if len(q) == 0:
                 return
             yield q[0]
+
+
+class _Search:
+    """One solve: the starts in order, each solved and verified, until one gives a viewpoint.
+
+    Starts: the constructive ones (:meth:`ViewpointSolver.ranked_starts`; the gradient baseline
+    starts, as the seed did, from the reference itself), then random valid ones, up to
+    ``max_starts``; for a hard target (no constructive candidate sees it) every start is solved
+    by the rescue solver (IPOPT) rather than the SQP. A reference that already sees the target
+    within the margin is the answer without a solve (it is the optimum of the constraint mode).
+    When every start failed, the best constructive candidate that the exact check says sees the
+    target is the answer.
+    """
+
+    def __init__(self, solver: ViewpointSolver, query: _Query, data: _TargetData, rng: np.random.Generator,
+                 t0: float, budget: Deadline) -> None:
+        self.solver, self.query, self.data, self.rng = solver, query, data, rng
+        self.t0, self.budget = t0, budget
+        self.check = data.check
+        #: No constructive candidate sees the target: every start is solved by the rescue solver.
+        self.hard = solver._nlp is not None and solver._nlp.rescue is not None and not data.good.any()
+        self.iterations, self.used, self.rescued, self.status = 0, 0, 0, ""
+
+    def run(self) -> ViewpointResult:
+        """The verified viewpoint, or a failed result saying why."""
+        s, query = self.solver, self.query
+        fallback = None
+        if s._nlp is None:
+            constructive = np.zeros((0, s.arm.n_joints)) if query.q_ref is None else query.q_ref[None]
+        else:
+            cand, good, J = s._rank(self.data, query.q_ref)
+            if query.q_ref is not None and good[0] and np.array_equal(cand[0], query.q_ref) \
+                    and J[0] <= 1.0 - query.margin:
+                self.used = 1
+                return self._result(normalise(s.arm, query.q_ref), "reference")
+            constructive = cand[: s.options.max_starts]
+            fallback = cand[good][0] if good.any() and s.options.fallback else None
+        q, reason = self._try(itertools.chain(constructive, s.random_starts(self.rng)))
+        if q is not None:
+            return self._result(q, "nlp")
+        if fallback is not None:
+            return self._result(normalise(s.arm, fallback), "start")
+        log.debug("viewpoint of (%g, %g) failed: %s", query.target[0], query.target[1], reason)
+        return ViewpointResult(None, False, math.inf, time.perf_counter() - self.t0, self.iterations,
+                               self.used, self.status, reason)
+
+    def _try(self, starts: Iterator[np.ndarray]) -> tuple[np.ndarray | None, str]:
+        """Solve from each start until one verifies; the answer, or ``None`` and why not."""
+        s, o = self.solver, self.solver.options
+        for start in starts:
+            if self.budget.expired():
+                return None, f"{TIME_REASON} after {self.used} start(s)"
+            self.used += 1
+            q = normalise(s.arm, self._local(start, rescue=self.hard))
+            if self._verified(q):
+                return q, "ok"
+            if not self.hard and s._nlp is not None and s._nlp.rescue is not None and self.rescued < o.rescues \
+                    and not self.budget.expired():
+                self.rescued += 1
+                q = normalise(s.arm, self._local(start, rescue=True))
+                if self._verified(q):
+                    return q, "ok"
+            if self.used >= o.max_starts:
+                return None, f"no verified viewpoint from {o.max_starts} start(s)"
+        return None, f"no valid start found after {self.used} start(s)"
+
+    def _verified(self, q: np.ndarray) -> bool:
+        """Whether ``q`` is finite, valid and sees the target (the exact checks)."""
+        s = self.solver
+        return bool(np.isfinite(q).all() and s.validity.is_valid(q) and self.check.seen(q)[0])
+
+    def _local(self, start: np.ndarray, rescue: bool = False) -> np.ndarray:
+        """One local solve from ``start`` (NLP, its rescue, or the baseline's descent)."""
+        s, query = self.solver, self.query
+        if s._nlp is None:
+            q, its = s._descend(start, query.target)
+        else:
+            target_s = query.target / s.scale
+            ref = query.q_ref if query.q_ref is not None else start
+            q, its, self.status = s._run_nlp(start, target_s, ref, query.margin, self.data.margins, rescue)
+        self.iterations += its
+        return q
+
+    def _result(self, q: np.ndarray, origin: str) -> ViewpointResult:
+        J = float(viewing_cost(self.solver.arm, q, self.query.target))
+        return ViewpointResult(q, True, J, time.perf_counter() - self.t0, self.iterations, self.used,
+                               self.status, origin=origin)
 
 
 def _stack_edges(pieces: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
