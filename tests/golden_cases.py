@@ -39,7 +39,7 @@ EXTRA_OPTIONS = {"viewpoint-tour": {"connect_time_s": TIME_CAP_S, "smooth_time_s
 #: (problem, smoothing method) pairs whose smoothed path is recorded too.
 SMOOTHED = (("room_motion", "all"), ("room_inspection", "shortcut"))
 #: Keys holding wall-clock measurements, dropped wherever they occur.
-TIMING_KEYS = frozenset({"time_s", "smooth_time_s", "first_solution_s", "build_time_s", "solve_time_s",
+TIMING_KEYS = frozenset({"time_s", "smooth_time_s", "first_solution_s", "build_time_s", "solve_time_s", "progress",
                          "times", "stage_times"})
 
 

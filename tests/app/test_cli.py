@@ -55,7 +55,8 @@ def test_check_json_output(capsys, tmp_path: Path, course_maps: Path) -> None:
     report = json.loads(out)  # exactly one JSON object
     assert {"valid", "cost", "cost_cspace", "goal_reached", "coverage", "seen", "problems"} <= set(report)
     assert report["valid"] is False
-    assert report["problems"] == ["motion 0 -> 1 is not collision-free"]
+    assert report["problems"] == ["motion 0 -> 1 is not collision-free: link 3 touches obstacle 0"]
+    assert report["issues"][0]["motion"] == [0, 1] and report["issues"][0]["obstacle"] == 0
     assert report["goal_reached"] is True
     assert report["coverage"] is None and report["seen"] == []
     expected = check_path(load_problem(problem), np.array([START, GOAL]))
