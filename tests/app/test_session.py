@@ -35,8 +35,10 @@ def test_process_age_counts_from_process_start() -> None:
 
 def test_command_deadline_counts_the_interpreter_start() -> None:
     assert command_deadline(None).remaining() == float("inf")
+    age_before = process_age_s()
     d = command_deadline(10.0, reserve_s=1.0)
-    assert d.remaining() <= 9.0 - process_age_s() + 0.05
+    assert d.remaining() <= 9.0 - age_before + 0.05  # /proc counts in clock ticks (10 ms)
+    assert d.remaining() > 9.0 - process_age_s() - 1.0
 
 
 @pytest.mark.parametrize(("path", "why"), [
