@@ -267,7 +267,7 @@ class DaskRunner(Runner):
             with dask.config.set({"distributed.scheduler.allowed-failures": DASK_POLICY["allowed_failures"],
                                   "distributed.scheduler.worker-saturation": DASK_POLICY["WORKER_SATURATION"]}):
                 self._cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1,
-                                             processes=True, dashboard_address=None)
+                                             processes=True, dashboard_address=":0")
             self._client = Client(self._cluster)
             self._client.wait_for_workers(self.local_workers, timeout=CONNECT_TIMEOUT_S)
         else:
