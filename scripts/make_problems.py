@@ -1,17 +1,20 @@
 """Regenerate the bundled problems in ``problems/`` (deterministic).
 
-Usage: ``python scripts/make_problems.py [--out problems]``
+Usage: ``python scripts/make_problems.py [--out problems]``; ``--iris-seeds 7 11`` writes only
+iris-like scenes with those obstacle seeds instead (``iris_like_seed7.json``, ...).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 from pathlib import Path
 
 import numpy as np
 
 from planner.core.arm import Arm
+from planner.core.metrics import Metric
 from planner.core.motion_check import MotionOptions
 from planner.core.problem import Goal, Inspection, Problem
 from planner.core.validity import ArmValidity
@@ -114,12 +117,13 @@ IRIS_START = np.array([math.pi / 2, 0.0, 0.0, 0.0, 0.0])
 IRIS_RESOLUTION = 0.05
 
 
-def iris_like() -> Problem:
-    """5-link arm on the bottom edge of [0, 2]^2, ten random boxes, 400 boundary points.
+def iris_like(seed: int = IRIS_SEED, name: str = "iris_like") -> Problem:
+    """5-link arm on the bottom edge of [0, 2]^2, ten random boxes, 400 boundary points; paths
+    priced in cspace (radians), as in the research benchmark.
 
-    Boxes that would make the start configuration invalid are redrawn (seeded).
+    Boxes that would make the start configuration invalid are redrawn (seeded by ``seed``).
     """
-    rng = np.random.default_rng(IRIS_SEED)
+    rng = np.random.default_rng(seed)
     arm = Arm(links=IRIS_LINKS, base=IRIS_BASE, fov=math.pi / 2, range=None,
               joint_limits=((0.0, math.pi), None, None, None, None), self_occlusion=True)
     bounds = (0.0, 0.0, IRIS_SIZE, IRIS_SIZE)
@@ -140,9 +144,9 @@ def iris_like() -> Problem:
         np.stack([side - k, np.full_like(k, side)], axis=1),  # top, right to left
         np.stack([np.zeros_like(k), side - k], axis=1),       # left, top to bottom
     ])
-    return Problem(name="iris_like", arm=arm, world=World(bounds, tuple(boxes)),
+    return Problem(name=name, arm=arm, world=World(bounds, tuple(boxes)),
                    start=IRIS_START.copy(), inspection=Inspection(points=pts),
-                   motion_options=MotionOptions(resolution=IRIS_RESOLUTION))
+                   motion_options=MotionOptions(resolution=IRIS_RESOLUTION), cost_metric=Metric.CSPACE)
 
 
 BUILDERS = (room_motion, room_inspection, cluttered_motion, snake_inspection, iris_like)
@@ -151,8 +155,14 @@ BUILDERS = (room_motion, room_inspection, cluttered_motion, snake_inspection, ir
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "problems")
+    parser.add_argument("--iris-seeds", type=int, nargs="+", default=None,
+                        help="write only iris-like scenes with these obstacle seeds")
     args = parser.parse_args()
-    for build in BUILDERS:
+    if args.iris_seeds is not None:
+        builders = [functools.partial(iris_like, seed, f"iris_like_seed{seed}") for seed in args.iris_seeds]
+    else:
+        builders = list(BUILDERS)
+    for build in builders:
         problem = build()
         if not problem.validity.is_valid(problem.start):
             raise SystemExit(f"{problem.name}: start is invalid: {problem.validity.first_problem(problem.start)}")

@@ -1,77 +1,98 @@
-"""Viewpoint-first inspection planner: viewpoints by IK -> set cover -> tour -> connect -> post-process.
+"""Viewpoint-first inspection planner, anytime: samples -> cover + tour -> legs -> shortcut, in rounds.
 
 The inspection RRT explores blindly and must revisit regions; this planner first chooses where
-to look (after Englot & Hover's redundant roadmaps with set cover and a tour):
+to look (after Englot & Hover's redundant roadmaps with set cover and a tour), and has a valid
+best path from its first round on:
 
-1. **Candidates.** Valid uniform samples that see something, then, for every point none of them
-   sees, viewing configurations from the viewpoint solver (:mod:`planner.inspection.viewpoint`), referenced
-   to the start and then to random valid configurations. Each candidate's seen set comes from
-   the batch visibility code.
-2. **Cover.** Greedy weighted set cover: repeatedly take the candidate with the most uncovered
-   points per unit of (estimated) travel from the chosen set, until the target coverage of the
-   points that some candidate sees.
-3. **Tour.** Order start + chosen viewpoints to minimise travel (``joints`` metric estimate):
-   nearest neighbour, then 2-opt and or-opt moves on the open tour (start fixed).
-4. **Connect.** Consecutive viewpoints are joined by a direct motion when it is valid, else by
-   bidirectional RRT-Connect; a viewpoint that cannot be reached is skipped and banned, and the
-   next round re-covers the points it would have seen.
-5. **Post-process.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`).
-6. **Anytime.** While ``improve_rounds`` and the time budget allow: more candidates, a
-   randomised re-cover and re-tour; the best valid path is kept.
+1. **Candidates.** A large batch of uniform valid samples (batched visibility is cheap); later
+   rounds add more uniform samples, perturbations of the best route's viewpoints, and viewpoint
+   IK (:mod:`planner.inspection.viewpoint`) for the points no candidate sees yet, cheapest
+   first (the point nearest to a route viewpoint's camera, referenced to that viewpoint).
+2. **Route.** Which candidates to visit and in which order, as one optimisation in the scene's
+   cost metric (:mod:`planner.inspection.routing`, :class:`~planner.inspection.routing.RouteMethod`),
+   warm-started from the best route so far; leg costs come from the leg planner, replaced by
+   the true cost of every leg already connected.
+3. **Legs.** Consecutive viewpoints are joined by the leg planner
+   (:class:`~planner.inspection.legs.LegPlanner`; default: the direct motion, else
+   RRT-Connect). The path is built leg by leg and every prefix that beats the best path
+   becomes the best path, so a cancelled run returns what it had. A viewpoint that cannot be
+   reached is skipped and banned.
+4. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`) in short
+   slices (so a cancel is honoured quickly); kept when it lowers the cost in the scene's metric.
+5. **Anytime.** Rounds until ``max_iterations``, or ``improve_rounds`` rounds in a row without a
+   better path; every improvement goes into ``extra["progress"]``.
+
+By default every stage is bounded by counts (samples, IK solves, routing moves, RRT-Connect
+iterations, shortcut rounds), so the seed alone decides the result; ``max_time_s`` and the
+caller's deadline are caps (``extra["budget_hit"] == "time"`` when one binds).
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
-import math
 import time
 from dataclasses import dataclass, field, replace
+from enum import Enum
+from functools import cached_property
 
 import numpy as np
 
-from planner.core.metrics import Metric, joints_distance_from_positions, path_cost
-from planner.core.problem import Goal, Problem
+from planner.core.budget import Deadline, resolve
+from planner.core.metrics import distance
+from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
+from planner.inspection.cover import ViewpointPool
 from planner.inspection.coverage import points_needed
-from planner.inspection.viewpoint import ViewpointOptions, get_solver
-from planner.motion.connect import ConnectOptions, plan_connect
-from planner.motion.goals import GoalMode
-from planner.motion.run import build_result, check_budgets, failed_result
+from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
+from planner.inspection.roadmap import RoadmapLegs
+from planner.inspection.routing import RouteMethod, route_cover_search, route_greedy
+from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver
+from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
 from planner.motion.space import JointSpace
 from planner.post.shortcut import ShortcutOptions, shortcut_path
 
 log = logging.getLogger(__name__)
 
+class LegMode(str, Enum):
+    """The tour's leg planner when none is passed in."""
+
+    #: :class:`~planner.inspection.legs.DirectOrConnect`: straight-line estimates; the direct
+    #: motion, a one-via detour, or RRT-Connect.
+    DIRECT = "direct"
+    #: :class:`~planner.inspection.roadmap.RoadmapLegs` over the candidates (true costs), with
+    #: DirectOrConnect between its components.
+    ROADMAP = "roadmap"
+
+
 #: Name of this planner in results and path files.
 PLANNER_NAME = "viewpoint-tour"
-#: Travel added to every candidate's estimated cost in the set cover (workspace units), so a
-#: far candidate seeing many points can beat a near one seeing one.
-COVER_FIXED_COST = 50.0
-#: Relative noise of the set-cover scores in the improvement rounds (dimensionless): each score
-#: is multiplied by a uniform factor in ``[1 - noise, 1 + noise]`` so the cover varies.
+#: Fixed cost of a viewpoint in the cover, as a fraction of the median estimated leg cost from
+#: the start to the candidates (dimensionless), so a far candidate seeing many points can beat a
+#: near one seeing one, in any metric.
+COVER_FIXED_FRACTION = 0.2
+#: Relative noise of the greedy cover's scores in the improvement rounds (dimensionless).
 RECOVER_NOISE = 0.3
-#: Smallest tour-length decrease (``joints`` metric, workspace units) a 2-opt or or-opt move
-#: must bring to be taken (so rounding noise cannot make the local search cycle).
-TOUR_IMPROVEMENT_TOL = 1e-9
-#: Coverage fractions closer than this count as equal when comparing two tours.
-COVERAGE_TIE_TOL = 1e-12
-#: Waypoints of a direct motion (its two ends): a longer leg came from RRT-Connect, and a
-#: longer path can be shortcut.
+#: Waypoints of a direct motion (its two ends): a longer leg came from a search.
 DIRECT_WAYPOINTS = 2
-#: Uniform samples per batch when drawing random valid configurations: this many per state
-#: asked for, and at least :data:`MIN_VALID_BATCH`.
-VALID_BATCH_PER_STATE = 4
-#: Smallest batch of uniform samples when drawing random valid configurations.
-MIN_VALID_BATCH = 64
-#: Batches drawn at most when looking for random valid configurations; fewer states come back
-#: when valid ones are rarer than about ``1 / (VALID_BATCH_PER_STATE * MAX_VALID_BATCHES)``.
-MAX_VALID_BATCHES = 50
-
+#: Shortcut rounds per slice (the count that decides the result).
+SMOOTH_SLICE_ROUNDS = 10
+#: Factor on the estimated cost of a leg the cheap attempts could not join, or that the leg
+#: planner prices ``inf`` (dimensionless): the router avoids it unless a point needs it.
+LAZY_PENALTY = 100.0
+#: Most candidates one routing considers: the best by points seen per unit of distance to the
+#: best route, plus the best few for every point (so every coverable point stays coverable).
+ROUTE_MAX_CANDIDATES = 1500
+#: Candidates kept per point on top of :data:`ROUTE_MAX_CANDIDATES`.
+ROUTE_PER_POINT = 2
+#: An already expired deadline: the leg planner's cheap attempts only.
+CHEAP_ONLY = Deadline.until(0.0)
+#: Standard deviations (radians, per joint) of the start's perturbations, equally many each.
+START_SCALES = (0.05, 0.1, 0.2, 0.4)
 
 #: Viewpoint-solver options of the tour when none are given: few starts per point (a point that
-#: fails is retried with other references in later rounds; a point nothing can see must not
-#: eat the budget). No time cap binds in practice, so runs depend on the seed only.
-TOUR_VIEWPOINT = ViewpointOptions(max_starts=3, max_time_s=5.0)
+#: fails is retried later; a point nothing can see must not eat the budget).
+TOUR_VIEWPOINT = ViewpointOptions(max_starts=2, max_time_s=5.0)
 
 
 @dataclass(frozen=True)
@@ -81,27 +102,61 @@ class TourOptions:
     Attributes
     ----------
     max_time_s
-        Wall-clock budget (seconds) of the whole run, improvement rounds included.
+        Wall-clock cap (seconds) of the whole run.
     max_iterations
-        Cover/tour/connect rounds at most (the first one included).
+        Rounds at most (route, legs, shortcut, more candidates).
     coverage
         Target fraction of the points in ``(0, 1]``; ``None``: the problem's target.
     improve_rounds
-        Extra anytime rounds after the first full-coverage path (bounded by the budgets).
+        Stop after this many rounds in a row that did not improve the best path.
+    min_improvement
+        Relative cost decrease (fraction) under which a round at the same coverage does not
+        count as an improvement for :attr:`improve_rounds` (it is still kept).
+    first_samples, random_samples
+        Uniform samples of the first round and of every later round.
+    start_samples
+        Perturbations of the start before the first round, at the scales
+        :data:`START_SCALES` (short first legs; a start hugging an obstacle gets neighbours).
+    local_samples
+        Perturbations of the best route's viewpoints per round.
+    local_sigma
+        Standard deviation of those perturbations (radians, per joint).
     ik_per_point
-        Viewpoint solves per point in the first round (the first referenced to the start).
+        Viewpoint solves per point over the whole run, at most.
     ik_per_round
-        Viewpoint solves per improvement round (random points, random references).
-    random_samples
-        Uniform samples per round whose valid, seeing members join the candidates.
-    connect_time_s
-        Budget of one RRT-Connect connection (seconds).
-    connect_iterations
-        Iteration budget of one RRT-Connect connection.
+        Viewpoint solves per round, at most, from round ``ik_from_round`` on.
+    ik_from_round
+        First round after which viewpoint IK runs (uniform samples are far cheaper per point
+        found; IK is for the points they keep missing).
+    route
+        Cover + tour method.
+    route_moves
+        Local-search moves per routing, at most (:attr:`RouteMethod.COVER_SEARCH`).
+    lazy_rounds
+        Re-routings per round after the cheap leg attempts found legs of the route that they
+        cannot join (those legs are then priced :data:`LAZY_PENALTY` times their estimate).
+    tour_passes
+        2-opt / or-opt passes per tour improvement, at most.
+    leg_mode
+        The leg planner when none is passed to :func:`plan_viewpoint_tour`.
+    roadmap_neighbours
+        Nearest candidates every candidate is joined to (:attr:`LegMode.ROADMAP`).
+    searches_per_round
+        Legs per round the leg planner may search for (RRT-Connect) when its cheap attempts fail;
+        a viewpoint whose search fails is banned, one left without a search is skipped.
+    connect_time_s, connect_iterations
+        Time cap (seconds) and iteration budget of one RRT-Connect leg.
+    leg_shortcut_rounds
+        Random shortcut rounds on every RRT-Connect leg.
     smooth
-        Post-process each tour with coverage-preserving shortcutting.
+        Shortcut each round's path (coverage-preserving).
+    smooth_rounds
+        Shortcut rounds per round's path, at most.
     smooth_time_s
-        Budget of one shortcutting pass (seconds).
+        Time cap of one round's shortcutting (seconds).
+    smooth_slice_s
+        Time cap of one shortcutting slice of :data:`SMOOTH_SLICE_ROUNDS` rounds (seconds): a
+        cancel waits at most about this long.
     viewpoint
         Viewpoint-solver options; ``None``: :data:`TOUR_VIEWPOINT`.
     """
@@ -109,205 +164,97 @@ class TourOptions:
     max_time_s: float = 10.0
     max_iterations: int = 50
     coverage: float | None = None
-    improve_rounds: int = 2
+    improve_rounds: int = 1
+    min_improvement: float = 0.02
+    first_samples: int = 2000
+    random_samples: int = 2000
+    start_samples: int = 200
+    local_samples: int = 200
+    local_sigma: float = 0.3
     ik_per_point: int = 1
-    ik_per_round: int = 10
-    random_samples: int = 4000
+    ik_per_round: int = 8
+    ik_from_round: int = 1
+    route: RouteMethod = RouteMethod.COVER_SEARCH
+    route_moves: int = 50
+    lazy_rounds: int = 4
+    tour_passes: int = 20
+    leg_mode: LegMode = LegMode.DIRECT
+    roadmap_neighbours: int = 6
+    searches_per_round: int = 4
     connect_time_s: float = 1.0
-    connect_iterations: int = 5000
+    connect_iterations: int = 300
+    leg_shortcut_rounds: int = 4
     smooth: bool = True
+    smooth_rounds: int = 40
     smooth_time_s: float = 1.0
+    smooth_slice_s: float = 0.4
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         check_budgets(self.max_time_s, self.max_iterations)
+        object.__setattr__(self, "route", RouteMethod(self.route))
+        object.__setattr__(self, "leg_mode", LegMode(self.leg_mode))
         if self.coverage is not None and not 0.0 < self.coverage <= 1.0:
             raise ValueError(f"coverage must be in (0, 1], got {self.coverage}")
-        for name in ("improve_rounds", "ik_per_round", "random_samples"):
+        for name in ("improve_rounds", "first_samples", "random_samples", "start_samples", "local_samples",
+                     "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.ik_per_point < 1:
-            raise ValueError(f"ik_per_point must be >= 1, got {self.ik_per_point}")
-        if not (self.connect_time_s > 0 and self.smooth_time_s > 0 and self.connect_iterations >= 1):
-            raise ValueError("connect_time_s and smooth_time_s must be positive, connect_iterations >= 1")
+        for name in ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 <= self.min_improvement < 1.0:
+            raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
+        if not self.local_sigma >= 0.0:
+            raise ValueError(f"local_sigma must be >= 0 radians, got {self.local_sigma}")
+        if not (self.smooth_time_s > 0 and self.smooth_slice_s > 0):
+            raise ValueError("smooth_time_s and smooth_slice_s must be positive seconds")
+        self.legs  # noqa: B018 (checks the leg options)
 
-
-class _ViewpointPool:
-    """Candidate viewpoints: configurations ``(C, n)``, joint positions ``(C, n + 1, 2)`` and seen
-    sets ``(C, P)``; a candidate is kept only when it sees some point.
-
-    ``banned`` marks the candidates a connection could not reach; the cover skips them.
-    """
-
-    def __init__(self, problem: Problem) -> None:
-        n, p = problem.arm.n_joints, problem.n_points
-        self.problem = problem
-        self.configs = np.zeros((0, n))
-        self.seen = np.zeros((0, p), dtype=bool)
-        self.joints = np.zeros((0, n + 1, 2))
-        self.banned = np.zeros(0, dtype=bool)
-
-    def __len__(self) -> int:
-        return len(self.configs)
-
-    def add(self, qs: np.ndarray) -> None:
-        """Add the configurations ``(k, n)`` (radians) that see at least one point."""
-        qs = np.atleast_2d(qs)
-        if not len(qs):
-            return
-        seen = self.problem.visibility.seen(qs)
-        keep = seen.any(axis=1)
-        qs, seen = qs[keep], seen[keep]
-        self.configs = np.vstack((self.configs, qs))
-        self.seen = np.vstack((self.seen, seen))
-        self.joints = np.concatenate((self.joints, self.problem.arm.joint_positions(qs)))
-        self.banned = np.concatenate((self.banned, np.zeros(len(qs), dtype=bool)))
-
-    def seen_by_any(self, allowed_only: bool = False) -> np.ndarray:
-        """Points ``(P,)`` some candidate sees (only the candidates not banned, if asked)."""
-        if not len(self):
-            return np.zeros(self.seen.shape[1], dtype=bool)
-        seen = self.seen[~self.banned] if allowed_only else self.seen
-        return seen.any(axis=0)
-
-
-def _cover(cand: _ViewpointPool, start_joints: np.ndarray, needed: int, start_seen: np.ndarray,
-           rng: np.random.Generator, noise: float) -> list[int]:
-    """Greedy weighted set cover; returns candidate indices (``[]`` when nothing is needed).
-
-    Parameters
-    ----------
-    cand
-        The candidates (banned ones are never chosen).
-    start_joints
-        Joint positions ``(n + 1, 2)`` of the start (workspace units).
-    needed
-        Points to cover, the start's included.
-    start_seen
-        Points ``(P,)`` the start sees.
-    rng
-        Source of the score noise (drawn only when ``noise > 0``).
-    noise
-        Relative noise of the scores (dimensionless, ``0``: the plain greedy cover).
-    """
-    covered = start_seen.copy()
-    chosen: list[int] = []
-    ref = start_joints[None]
-    alive = ~cand.banned
-    # travel estimate: distance to the nearest chosen configuration (start included)
-    near = joints_distance_from_positions(cand.joints, ref)
-    while covered.sum() < needed:
-        gain = (cand.seen & ~covered).sum(axis=1)
-        score = gain / (COVER_FIXED_COST + near)
-        if noise > 0:
-            score = score * rng.uniform(1.0 - noise, 1.0 + noise, size=len(score))
-        score[~alive | (gain == 0)] = -1.0
-        best = int(np.argmax(score))
-        if score[best] <= 0:
-            break
-        chosen.append(best)
-        covered |= cand.seen[best]
-        near = np.minimum(near, joints_distance_from_positions(cand.joints, cand.joints[best][None]))
-    return chosen
-
-
-def _tour(dist: np.ndarray) -> list[int]:
-    """Open tour from node 0 through all nodes: nearest neighbour, then 2-opt and or-opt.
-
-    ``dist`` is the ``(m, m)`` matrix of travel estimates; the tour starts at node 0 and may end
-    anywhere.
-    """
-    order = _nearest_neighbour_tour(dist)
-    improved = True
-    while improved:
-        improved = _two_opt_pass(dist, order)
-        order, moved = _or_opt_pass(dist, order)
-        improved = improved or moved
-    return order
-
-
-def _open_length(dist: np.ndarray, order: list[int]) -> float:
-    """Length of the open tour ``order``."""
-    return float(sum(dist[order[i], order[i + 1]] for i in range(len(order) - 1)))
-
-
-def _nearest_neighbour_tour(dist: np.ndarray) -> list[int]:
-    """The nearest-neighbour open tour from node 0."""
-    order = [0]
-    left = set(range(1, len(dist)))
-    while left:
-        last = order[-1]
-        nxt = min(left, key=lambda j: dist[last, j])
-        order.append(nxt)
-        left.remove(nxt)
-    return order
-
-
-def _two_opt_pass(dist: np.ndarray, order: list[int]) -> bool:
-    """One 2-opt pass, in place: reverse ``order[i..j]`` where that shortens the open tour (whose
-    end may move freely); returns whether a move was made."""
-    m = len(order)
-    improved = False
-    for i in range(1, m - 1):
-        for j in range(i + 1, m):
-            a, b = order[i - 1], order[i]
-            c = order[j]
-            d = order[j + 1] if j + 1 < m else None
-            before = dist[a, b] + (dist[c, d] if d is not None else 0.0)
-            after = dist[a, c] + (dist[b, d] if d is not None else 0.0)
-            if after < before - TOUR_IMPROVEMENT_TOL:
-                order[i : j + 1] = order[i : j + 1][::-1]
-                improved = True
-    return improved
-
-
-def _or_opt_pass(dist: np.ndarray, order: list[int]) -> tuple[list[int], bool]:
-    """One or-opt pass: move single nodes to the best other position; returns the new order and
-    whether a move was made."""
-    improved = False
-    for i in range(1, len(order)):
-        base = _open_length(dist, order)
-        node = order[i]
-        rest = order[:i] + order[i + 1 :]
-        best_len, best_pos = base, None
-        for pos in range(1, len(rest) + 1):
-            trial = [*rest[:pos], node, *rest[pos:]]
-            tl = _open_length(dist, trial)
-            if tl < best_len - TOUR_IMPROVEMENT_TOL:
-                best_len, best_pos = tl, pos
-        if best_pos is not None:
-            order = [*rest[:best_pos], node, *rest[best_pos:]]
-            improved = True
-    return order, improved
+    @property
+    def legs(self) -> LegOptions:
+        """Options of the default leg planner."""
+        return LegOptions(self.connect_iterations, self.connect_time_s, self.leg_shortcut_rounds)
 
 
 def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
-                        rng: np.random.Generator | None = None) -> PlanResult:
-    """Plan an inspection path viewpoint-first (see the module docstring).
+                        rng: np.random.Generator | None = None, deadline: Deadline | None = None,
+                        legs: LegPlanner | None = None) -> PlanResult:
+    """Plan an inspection path viewpoint-first, anytime (see the module docstring).
 
     Parameters
     ----------
     problem
-        A problem with inspection points.
+        A problem with inspection points; paths are priced in its cost metric.
     options
-        Budgets, target coverage, candidate counts, connection and smoothing budgets.
+        Counts, caps, target coverage, routing method.
     rng
         The run's only source of randomness (default: a fresh unseeded generator).
+    deadline
+        The caller's deadline (also capped at ``options.max_time_s``); cancelling it makes the
+        run return its best path at once.
+    legs
+        Leg planner; ``None``: :class:`~planner.inspection.legs.DirectOrConnect` on ``rng``.
 
     Returns
     -------
     PlanResult
         ``SOLVED`` when the target coverage was reached; otherwise ``TIMEOUT`` with the best path
         found, or ``FAILED`` without a path when the problem has no inspection points. ``extra``
-        holds the first-solution time, the cost before post-processing, the points no
-        configuration can see, and per-run figures.
+        holds ``progress`` (``[t_s, coverage, cost]`` of every improvement), the first-solution
+        time, the cost before shortcutting, the points no configuration can see, ``budget_hit``
+        when a time cap bound, and per-run figures.
     """
     options = options or TourOptions()
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
     if problem.n_points == 0:
         return failed_result(problem, PLANNER_NAME, _jsonable(options), "the problem has no inspection points", t0)
-    return _TourRun(problem, options, rng, t0).solve()
+    if legs is None:
+        legs = DirectOrConnect(problem, options.legs, rng)
+        if options.leg_mode is LegMode.ROADMAP:
+            legs = RoadmapLegs(problem, legs, options.roadmap_neighbours)
+    return _TourRun(problem, options, rng, t0, resolve(deadline, options.max_time_s), legs).solve()
 
 
 def _jsonable(options: TourOptions) -> TourOptions:
@@ -317,19 +264,71 @@ def _jsonable(options: TourOptions) -> TourOptions:
 
 @dataclass
 class _Best:
-    """The best path found so far: the most coverage, then the lowest cost."""
+    """The best path so far: the most coverage, then the lowest cost (the problem's metric)."""
 
     path: np.ndarray | None = None
-    #: Its cost before post-processing (``joints`` metric).
-    raw_cost: float = math.inf
-    #: Its coverage fraction (``-1`` before the first tour).
-    coverage: float = -1.0
+    seen: np.ndarray | None = None
+    #: The cost of the round's path it came from, before shortcutting.
+    raw_cost: float | None = None
     #: Seconds from the start of the run to the first path reaching the target coverage.
     first_solution_s: float | None = None
 
 
+class _LegCache:
+    """Legs already planned, by pool index pair: their waypoints and true cost, both ways."""
+
+    def __init__(self) -> None:
+        self.paths: dict[tuple[int, int], np.ndarray] = {}
+        #: pool index -> {other pool index: true leg cost}
+        self.known: dict[int, dict[int, float]] = {}
+        self.cheap_failed: set[tuple[int, int]] = set()
+
+    def get(self, i: int, j: int) -> np.ndarray | None:
+        """The leg ``i -> j`` if planned (either way), else ``None``."""
+        if (i, j) in self.paths:
+            return self.paths[(i, j)]
+        back = self.paths.get((j, i))
+        return None if back is None else back[::-1]
+
+    def put(self, i: int, j: int, path: np.ndarray, cost: float) -> None:
+        """Store the leg ``i -> j`` and its true cost."""
+        self.paths[(i, j)] = path
+        self.known.setdefault(i, {})[j] = cost
+        self.known.setdefault(j, {})[i] = cost
+
+    def penalise(self, i: int, j: int, cost: float) -> None:
+        """Record that the cheap attempts could not join ``i`` and ``j``: price the leg ``cost``."""
+        self.known.setdefault(i, {})[j] = cost
+        self.known.setdefault(j, {})[i] = cost
+
+    def tried(self, i: int, j: int) -> bool:
+        """Whether the leg planner's cheap attempts (all of them) already failed on ``i``-``j``."""
+        return (min(i, j), max(i, j)) in self.cheap_failed
+
+    def mark_tried(self, i: int, j: int) -> None:
+        """Note that the cheap attempts on ``i``-``j`` were made."""
+        self.cheap_failed.add((min(i, j), max(i, j)))
+
+    def knows(self, i: int, j: int) -> bool:
+        """Whether the leg ``i``-``j`` was planned or tried cheaply."""
+        return j in self.known.get(i, {})
+
+    def override(self, matrix: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """``matrix`` ``(len(rows), len(cols))`` with the true cost of every planned leg."""
+        small, big, transpose = (cols, rows, True) if len(cols) <= len(rows) else (rows, cols, False)
+        if not self.known:
+            return matrix
+        where = {int(p): k for k, p in enumerate(big)}
+        for s_pos, s in enumerate(small):
+            for other, cost in self.known.get(int(s), {}).items():
+                b_pos = where.get(other)
+                if b_pos is not None:
+                    matrix[(b_pos, s_pos) if transpose else (s_pos, b_pos)] = cost
+        return matrix
+
+
 class _TourRun:
-    """State of one viewpoint-tour run: the candidate pool, the best path, the round loop.
+    """State of one viewpoint-tour run: the pool, the leg cache, the best path, the round loop.
 
     Parameters
     ----------
@@ -341,186 +340,348 @@ class _TourRun:
         The run's only source of randomness.
     t0
         ``time.perf_counter()`` at the start of the run (seconds).
+    deadline
+        The run's deadline (already capped at ``options.max_time_s``).
+    legs
+        The leg planner.
     """
 
-    def __init__(self, problem: Problem, options: TourOptions, rng: np.random.Generator, t0: float) -> None:
+    def __init__(self, problem: Problem, options: TourOptions, rng: np.random.Generator, t0: float,
+                 deadline: Deadline, legs: LegPlanner) -> None:
         self.problem, self.options, self.rng, self.t0 = problem, options, rng, t0
-        self.deadline = t0 + options.max_time_s
+        self.deadline, self.legs = deadline, legs
         self.arm, self.vis = problem.arm, problem.visibility
         self.n_pts = self.vis.n_points
         self.target_frac, self.needed_total = points_needed(problem, options.coverage)
-        self.solver = get_solver(self.arm, problem.world, options.viewpoint or TOUR_VIEWPOINT)
-        self.sampler = JointSpace(self.arm).sampler(rng)
+        self.space = JointSpace(self.arm)
+        self.sampler = self.space.sampler(rng)
         self.start = np.asarray(problem.start, dtype=float)
-        self.start_seen = self.vis.seen(self.start)
-        self.start_joints = self.arm.joint_positions(self.start)
-        self.pool = _ViewpointPool(problem)
-        #: Point -> why no configuration can see it (``None``: it may be seeable).
-        self.unseeable_reasons = {i: self.solver.unreachable_reason(self.vis.points[i]) for i in range(self.n_pts)}
-        #: The points the viewpoint solver is asked about: seeable, and not seen from the start.
-        self.targets = np.array([i for i in range(self.n_pts)
-                                 if self.unseeable_reasons[i] is None and not self.start_seen[i]], dtype=int)
-        self.best = _Best()
-        self.rounds, self.connections, self.rrt_connections, self.improve = 0, 0, 0, 0
+        self.pool = ViewpointPool(self.start, self.vis.seen(self.start))
+        self.cache = _LegCache()
+        self.best, self.log = _Best(), ProgressLog(t0)
+        self.route: list[int] = []  # the route (pool indices) of the best round so far
+        self.rounds = self.connections = self.ik_solves = 0
+        self.searches_left = 0
+        self.time_hit = False
+        self.fixed_cost: float | None = None
+
+    @cached_property
+    def solver(self) -> ViewpointSolver:
+        """The viewpoint solver (built on first use: the first round needs none)."""
+        return get_solver(self.arm, self.problem.world, self.options.viewpoint or TOUR_VIEWPOINT)
+
+    @cached_property
+    def unseeable_reasons(self) -> dict[int, str | None]:
+        """Point -> why no configuration can see it (``None``: it may be seeable)."""
+        return {i: self.solver.unreachable_reason(self.vis.points[i]) for i in range(self.n_pts)}
+
+    @cached_property
+    def ik_tries(self) -> np.ndarray:
+        """Viewpoint solves per point so far (unseeable points count as used up)."""
+        tries = np.zeros(self.n_pts, dtype=int)
+        tries[[i for i, why in self.unseeable_reasons.items() if why is not None]] = self.options.ik_per_point
+        return tries
+
+    def coverage_final(self, seen: np.ndarray) -> bool:
+        """Whether a path seeing ``seen`` has all the coverage the run can still hope for: the
+        target, or every point some candidate sees while IK has no point left to try."""
+        if int(seen.sum()) >= self.needed_total:
+            return True
+        covered = self.pool.seen_by_any(allowed_only=True)
+        if (covered & ~seen).any():
+            return False
+        return not (~covered & (self.ik_tries < self.options.ik_per_point)).any()
+
+    def expired(self) -> bool:
+        """Whether the deadline passed (noted as a time cap that bound)."""
+        if self.deadline.expired():
+            self.time_hit = True
+            return True
+        return False
 
     def solve(self) -> PlanResult:
-        """Seed the candidates, then cover/tour/connect rounds until the budgets or the
-        improvement rounds are used up."""
-        self._seed_candidates()
-        while self.rounds < self.options.max_iterations and time.perf_counter() < self.deadline:
+        """The first candidates, then rounds until the counts, the stall limit or the deadline."""
+        self._offer(self.start[None].copy(), self.pool.seen[0].copy())
+        self._add_near_start()
+        self._add_uniform(self.options.first_samples)
+        stall = 0
+        while self.rounds < self.options.max_iterations and not self.expired():
             self.rounds += 1
-            if self._round():
+            stall = 0 if self._round() else stall + 1
+            if stall > self.options.improve_rounds or self.expired():
                 break
+            self._more_candidates()
         return self.finish()
 
     # ------------------------------------------------------------------ candidates
-    def _seed_candidates(self) -> None:
-        """Round-0 candidates: uniform samples (cheap, batched), then the viewpoint solver for each
-        point no candidate sees yet — first referenced to the start, then to random
-        configurations."""
-        self._add_random(self.options.random_samples)
-        for k in range(self.options.ik_per_point):
-            missing = self.targets[~self.pool.seen[:, self.targets].any(axis=0)] if len(self.pool) else self.targets
-            refs = np.repeat(self.start[None], len(missing), axis=0) if k == 0 else self._random_valid(len(missing))
-            self._add_ik(missing, refs)
+    def _add(self, qs: np.ndarray) -> int:
+        """Add the valid configurations among ``qs`` that see something; returns how many."""
+        if not len(qs):
+            return 0
+        qs = qs[self.problem.validity.is_valid(qs)]
+        return self.pool.add(qs, self.vis.seen(qs)) if len(qs) else 0
+
+    def _add_near_start(self) -> None:
+        """:attr:`TourOptions.start_samples` perturbations of the start at :data:`START_SCALES`."""
+        per = self.options.start_samples // len(START_SCALES)
+        if per:
+            self._add(np.vstack([self.sampler.gaussian(self.start, sigma, per) for sigma in START_SCALES]))
+
+    def _add_uniform(self, count: int) -> None:
+        """``count`` uniform samples."""
+        if count:
+            self._add(self.sampler.uniform(count))
 
     def _more_candidates(self) -> None:
-        """Candidates for the next round: viewpoints of the points no allowed candidate sees
-        first, then of random others (random references), and uniform samples."""
-        targets = self.targets
-        if self.options.ik_per_round and len(targets):
-            pool = self.pool
-            missing = targets[~(pool.seen[:, targets] & ~pool.banned[:, None]).any(axis=0)]
-            others = np.setdiff1d(targets, missing)
-            count = min(self.options.ik_per_round, len(targets))
-            pick = np.concatenate((self.rng.permutation(missing), self.rng.permutation(others)))[:count]
-            self._add_ik(pick, self._random_valid(len(pick)))
-        self._add_random(self.options.random_samples)
+        """Candidates for the next round: IK for uncovered points, perturbations of the best
+        route's viewpoints, uniform samples."""
+        if self.rounds >= self.options.ik_from_round:
+            self._add_ik()
+        self._add_local()
+        self._add_uniform(self.options.random_samples)
 
-    def _add_ik(self, targets: np.ndarray, refs: np.ndarray) -> int:
-        """Viewpoints of ``targets`` referenced to ``refs`` (one per target; targets past the end
-        of ``refs`` are skipped); returns how many were found."""
-        if len(refs) < len(targets):
-            log.debug("only %d reference(s) for %d target(s)", len(refs), len(targets))
+    def _add_local(self) -> None:
+        """Gaussian perturbations of the best route's viewpoints (the start too while the route
+        has no other)."""
+        nodes = self.route[1:] or [0]
+        if not nodes or not self.options.local_samples or self.options.local_sigma == 0.0:
+            return
+        per = max(1, self.options.local_samples // len(nodes))
+        qs = np.vstack([self.sampler.gaussian(self.pool.configs[i], self.options.local_sigma, per) for i in nodes])
+        self._add(qs)
+
+    def _add_ik(self) -> None:
+        """Viewpoint IK for the points no allowed candidate sees, cheapest first: nearest (in the
+        workspace) to the camera of a viewpoint of the best route, referenced to that viewpoint."""
+        covered = self.pool.seen_by_any(allowed_only=True)
+        todo = np.flatnonzero(~covered & (self.ik_tries < self.options.ik_per_point))
+        if not len(todo) or not self.options.ik_per_round:
+            return
+        refs = np.asarray(self.route or [0], dtype=int)
+        ee = self.arm.end_effector(self.pool.configs[refs])
+        gap = np.linalg.norm(self.vis.points[todo][:, None, :] - ee[None, :, :], axis=-1)
+        ranked = np.argsort(gap.min(axis=1), kind="stable")[: self.options.ik_per_round]
         found = []
-        for t, ref in zip(targets[: len(refs)], refs):
-            if time.perf_counter() >= self.deadline:
+        for k in ranked:
+            if self.expired():
                 break
-            r = self.solver.solve(self.vis.points[t], q_ref=ref, rng=self.rng)
+            point, ref = int(todo[k]), int(refs[int(np.argmin(gap[k]))])
+            self.ik_tries[point] += 1
+            self.ik_solves += 1
+            r = self.solver.solve(self.vis.points[point], q_ref=self.pool.configs[ref], rng=self.rng)
             if r.success:
                 found.append(r.config)
         if found:
-            self.pool.add(np.array(found))
-        return len(found)
-
-    def _add_random(self, count: int) -> None:
-        """``count`` uniform samples; the valid ones that see something join the pool."""
-        if count:
-            qs = self.sampler.uniform(count)
-            self.pool.add(qs[self.problem.validity.is_valid(qs)])
-
-    def _random_valid(self, count: int) -> np.ndarray:
-        """Up to ``count`` uniformly random valid configurations ``(k, n)`` (radians); ``k < count``
-        only when :data:`MAX_VALID_BATCHES` batches held too few."""
-        out = np.zeros((0, self.arm.n_joints))
-        batches = 0
-        while len(out) < count and batches < MAX_VALID_BATCHES:
-            qs = self.sampler.uniform(max(MIN_VALID_BATCH, VALID_BATCH_PER_STATE * count))
-            out = np.vstack((out, qs[self.problem.validity.is_valid(qs)]))
-            batches += 1
-        if len(out) < count:
-            log.debug("found %d of %d random valid configurations in %d batches", len(out), count, batches)
-        return out[:count]
+            self._add(np.array(found))
 
     # ------------------------------------------------------------------ rounds
     def _round(self) -> bool:
-        """One cover/tour/connect/post-process round, then more candidates; returns whether the
-        run is over (the target is reached and the improvement rounds are used up)."""
-        needed = min(self.needed_total, int((self.start_seen | self.pool.seen_by_any(allowed_only=True)).sum()))
-        noise = 0.0 if self.rounds == 1 else RECOVER_NOISE
-        chosen = _cover(self.pool, self.start_joints, needed, self.start_seen, self.rng, noise=noise)
-        raw = self._connect_tour(chosen)
-        raw_cost = path_cost(self.arm, raw, Metric.JOINTS)
-        path = raw
-        if self.options.smooth and len(raw) > DIRECT_WAYPOINTS:
-            path, _ = shortcut_path(self.problem, raw, ShortcutOptions(max_time_s=self.options.smooth_time_s),
-                                    self.rng)
-        cov = float(self.vis.seen(path).any(axis=0).mean())
-        self._keep_if_better(path, raw_cost, cov)
-        reached = round(self.best.coverage * self.n_pts) >= self.needed_total
-        if reached and self.best.first_solution_s is None:
-            self.best.first_solution_s = time.perf_counter() - self.t0
-        complete = round(cov * self.n_pts) >= needed  # this tour saw every point its cover promised
-        if reached or (complete and needed < self.needed_total):
-            if self.improve >= self.options.improve_rounds:
-                return True
-            self.improve += 1
-        self._more_candidates()
-        return False
+        """One route / legs / shortcut round; returns whether it improved the best path: more
+        coverage, or a cost lower by more than ``min_improvement``."""
+        before_seen, before_cost = int(self.best.seen.sum()), self.problem.path_cost(self.best.path)
+        order = self._settled_route()
+        path, visited, seen = self._connect_route(order)
+        raw_cost = self.problem.path_cost(path)
+        improved = self._offer(path, seen, raw_cost)
+        if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and self.coverage_final(seen)
+                and not self.expired()):
+            smoothed = self._smooth(path)
+            if smoothed is not path:
+                improved |= self._offer(smoothed, self.vis.seen(smoothed).any(axis=0), raw_cost)
+        if improved or not self.route:
+            self.route = visited
+        log.debug("round %d: %d viewpoints, %d candidates, best coverage %.3f cost %.3f", self.rounds,
+                  len(visited) - 1, len(self.pool), float(self.best.seen.mean()),
+                  self.problem.path_cost(self.best.path))
+        return int(self.best.seen.sum()) > before_seen or (
+            self.problem.path_cost(self.best.path) < (1.0 - self.options.min_improvement) * before_cost)
 
-    def _connect_tour(self, chosen: list[int]) -> np.ndarray:
-        """The path from the start through the chosen candidates in tour order; a candidate that
-        cannot be reached is skipped and banned (the next round re-covers its points)."""
-        nodes = np.vstack((self.start[None], self.pool.configs[chosen])) if chosen else self.start[None]
-        joints = self.arm.joint_positions(nodes)
-        order = _tour(joints_distance_from_positions(joints[:, None], joints[None, :]))
-        legs = [self.start[None]]
-        here = 0  # tour node the path has reached
+    def _pool_costs(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Leg-cost estimates between pool candidates, true costs for the legs already planned."""
+        configs = self.pool.configs
+        m = self.cache.override(self.legs.costs(configs[rows], configs[cols]), rows, cols)
+        bad = ~np.isfinite(m)
+        if bad.any():  # no known way: the straight line, penalised (the route may still need it)
+            r, c = np.nonzero(bad)
+            m[r, c] = LAZY_PENALTY * distance(self.arm, configs[rows[r]], configs[cols[c]], self.problem.cost_metric)
+        return m
+
+    def _cover_fixed_cost(self, candidates: np.ndarray) -> float:
+        """The cover's fixed cost per viewpoint (metric units), set from the first candidates."""
+        if self.fixed_cost is None:
+            d = self._pool_costs(candidates[:1], candidates[1:])[0] if len(candidates) > 1 else np.ones(1)
+            d = d[np.isfinite(d)]
+            self.fixed_cost = COVER_FIXED_FRACTION * float(np.median(d)) if len(d) else 1.0
+        return self.fixed_cost
+
+    def _settled_route(self) -> list[int]:
+        """Route, try the route's new legs cheaply, re-route while some of them failed (at most
+        ``lazy_rounds`` times)."""
+        order = self._route()
+        for _ in range(self.options.lazy_rounds):
+            if self.expired() or not self._try_legs(order):
+                break
+            order = self._route()
+        return order
+
+    def _try_legs(self, order: list[int]) -> bool:
+        """The leg planner's cheap attempts on the legs of ``order`` not tried yet (one batch);
+        returns whether one of them failed (it is then penalised)."""
+        todo = [(i, j) for i, j in itertools.pairwise(order) if not self.cache.knows(i, j)]
+        if not todo:
+            return False
+        src, dst = np.array([t[0] for t in todo]), np.array([t[1] for t in todo])
+        configs = self.pool.configs
+        segs = self.legs.quick(configs[src], configs[dst])
+        estimates = self.legs.costs(configs[src], configs[dst])[np.arange(len(todo)), np.arange(len(todo))]
+        for (i, j), seg, est in zip(todo, segs, estimates):
+            if seg is not None:
+                self.cache.put(i, j, seg, self.problem.path_cost(seg))
+            else:
+                self.cache.penalise(i, j, LAZY_PENALTY * float(est))
+        return any(seg is None for seg in segs)
+
+    def _route_candidates(self) -> np.ndarray:
+        """The candidates of this round's routing (pool indices, the start first): all allowed ones,
+        or the :data:`ROUTE_MAX_CANDIDATES` best by points seen per unit of distance to the best
+        route plus the :data:`ROUTE_PER_POINT` best for every point."""
+        allowed = self.pool.allowed()
+        if len(allowed) <= ROUTE_MAX_CANDIDATES:
+            return allowed
+        route = np.asarray(self.route or [0], dtype=int)
+        near = self._pool_costs(allowed, route).min(axis=1)
+        seen = self.pool.seen[allowed]
+        score = seen.sum(axis=1) / (self._cover_fixed_cost(allowed) + near)
+        keep = np.zeros(len(allowed), dtype=bool)
+        keep[0] = True
+        keep[np.argsort(-score, kind="stable")[:ROUTE_MAX_CANDIDATES]] = True
+        per_point = np.where(seen, score[:, None], -1.0)
+        for _ in range(ROUTE_PER_POINT):
+            top = per_point.argmax(axis=0)
+            has = per_point[top, np.arange(seen.shape[1])] > 0
+            keep[top[has]] = True
+            per_point[top, np.arange(seen.shape[1])] = -1.0
+        return allowed[keep]
+
+    def _route(self) -> list[int]:
+        """The route of this round: pool indices, the start first."""
+        o, pool = self.options, self.pool
+        candidates = self._route_candidates()
+        needed = min(self.needed_total, int(pool.seen[candidates].any(axis=0).sum()))
+        fixed = self._cover_fixed_cost(candidates)
+        if o.route is RouteMethod.GREEDY:
+            noise = 0.0 if self.rounds == 1 else RECOVER_NOISE
+            return route_greedy(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes, self.rng, noise)
+        warm = [i for i in self.route if not pool.banned[i]]
+        return route_cover_search(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes,
+                                  o.route_moves, warm=warm, deadline=self.deadline)
+
+    def _connect_route(self, order: list[int]) -> tuple[np.ndarray, list[int], np.ndarray]:
+        """The path through ``order`` leg by leg (every better prefix is offered as the best path);
+        a viewpoint that cannot be reached is skipped and banned. Returns the path, the pool
+        indices it visits and the points it sees."""
+        pieces, seen, here, visited = [self.start[None]], self.pool.seen[0].copy(), 0, [0]
+        self.searches_left = self.options.searches_per_round
         for node in order[1:]:
-            seg = self._connect(nodes[here], nodes[node])
-            self.connections += 1
+            if self.expired():
+                break
+            searched = self.searches_left
+            seg = self._leg(here, node)
             if seg is None:
-                self.pool.banned[chosen[node - 1]] = True
-                log.debug("round %d: viewpoint %d unreachable; banned", self.rounds, chosen[node - 1])
+                if searched > self.searches_left and not self.expired():
+                    self.pool.banned[node] = True
+                    log.debug("round %d: viewpoint %d unreachable; banned", self.rounds, node)
                 continue
-            self.rrt_connections += len(seg) > DIRECT_WAYPOINTS
-            legs.append(seg[1:])
+            pieces.append(seg[1:])
+            seen = seen | self.pool.seen[node]
+            if len(seg) > DIRECT_WAYPOINTS:
+                seen |= self.vis.seen(seg[1:-1]).any(axis=0)
             here = node
-        return np.vstack(legs)
+            visited.append(node)
+            self._offer(np.vstack(pieces), seen)
+        return np.vstack(pieces), visited, seen
 
-    def _connect(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-        """Waypoints from ``a`` to ``b`` (both included): the direct motion when valid, else
-        RRT-Connect; ``None`` when no connection was found within the budgets."""
-        problem = self.problem
-        if problem.motion.motion_valid(a, b):
-            return np.vstack((a, b))
-        budget = min(self.options.connect_time_s, self.deadline - time.perf_counter())
-        if budget <= 0:
-            return None
-        sub = problem.with_endpoints(a, Goal(position=problem.arm.end_effector(b), config=b))
-        res = plan_connect(sub, ConnectOptions(max_time_s=budget, max_iterations=self.options.connect_iterations,
-                                               goal_mode=GoalMode.CONFIG), self.rng)
-        return res.path if res.solved else None
+    def _leg(self, i: int, j: int) -> np.ndarray | None:
+        """The leg between pool candidates ``i`` and ``j``: cached, or the leg planner's cheap
+        attempts, or (while this round's ``searches_per_round`` last) its full search; ``None``
+        when none joined them."""
+        seg = self.cache.get(i, j)
+        if seg is not None:
+            return seg
+        configs = self.pool.configs
+        if not self.cache.tried(i, j):
+            seg = self.legs.connect(configs[i], configs[j], CHEAP_ONLY)
+            self.cache.mark_tried(i, j)
+        if seg is None and self.searches_left > 0 and not self.expired():
+            self.searches_left -= 1
+            self.connections += 1
+            seg = self.legs.connect(configs[i], configs[j], self.deadline.within(self.options.connect_time_s))
+        if seg is not None:
+            self.cache.put(i, j, seg, self.problem.path_cost(seg))
+        return seg
 
-    def _keep_if_better(self, path: np.ndarray, raw_cost: float, cov: float) -> None:
-        """Keep ``path`` when it covers more than the best path, or as much for less."""
+    def _smooth(self, path: np.ndarray) -> np.ndarray:
+        """Shortcut ``path`` in slices while they lower its cost in the problem's metric."""
+        left, t_end = self.options.smooth_rounds, time.perf_counter() + self.options.smooth_time_s
+        cost = self.problem.path_cost(path)
+        while left > 0 and len(path) > DIRECT_WAYPOINTS and not self.expired():
+            cap = min(self.options.smooth_slice_s, self.deadline.remaining(), t_end - time.perf_counter())
+            if cap <= 0.0:
+                self.time_hit = True
+                break
+            n = min(SMOOTH_SLICE_ROUNDS, left)
+            t = time.perf_counter()
+            new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=n, max_time_s=cap), self.rng)
+            if time.perf_counter() - t >= cap:
+                self.time_hit = True
+            left -= n
+            new_cost = self.problem.path_cost(new)
+            if not new_cost < cost:
+                break
+            path, cost = new, new_cost
+            if stats.rounds < n:  # the slice stopped on its own: converged
+                break
+        return path
+
+    def _offer(self, path: np.ndarray, seen: np.ndarray, raw_cost: float | None = None) -> bool:
+        """Make ``path`` (seeing ``seen``) the best path if it beats it; returns whether it did."""
+        if not self.log.record(float(seen.mean()), self.problem.path_cost(path)):
+            return False
         best = self.best
-        if best.path is None or cov > best.coverage + COVERAGE_TIE_TOL or (
-                abs(cov - best.coverage) <= COVERAGE_TIE_TOL
-                and path_cost(self.arm, path, Metric.JOINTS) < path_cost(self.arm, best.path, Metric.JOINTS)):
-            best.path, best.raw_cost, best.coverage = path, raw_cost, cov
+        best.path, best.seen, best.raw_cost = path, seen.copy(), raw_cost
+        if best.first_solution_s is None and int(seen.sum()) >= self.needed_total:
+            best.first_solution_s = time.perf_counter() - self.t0
+        return True
 
     # ------------------------------------------------------------------ result
     def finish(self) -> PlanResult:
-        """The result: the best path (the start alone when no round ran)."""
-        path = self.best.path if self.best.path is not None else self.start[None].copy()
-        n_seen = int((self.vis.first_seen(path) >= 0).sum())
+        """The result: the best path (the start alone when nothing better was found)."""
+        path = self.best.path
+        n_seen = int(self.best.seen.sum())
         if n_seen >= self.needed_total:
             status, reason = Status.SOLVED, f"saw {n_seen}/{self.n_pts} points"
         else:
             status, reason = Status.TIMEOUT, self._shortfall(n_seen)
+            if self.time_hit:
+                reason = f"{time_reason(self.deadline, self.options.max_time_s)}; {reason}"
         unseeable = sorted(i for i, why in self.unseeable_reasons.items() if why is not None)
+        legs = self.legs
+        extra = {"first_solution_s": self.best.first_solution_s, "raw_cost": self.best.raw_cost,
+                 "candidates": len(self.pool), "connections": self.connections,
+                 "rrt_connections": getattr(legs, "searched", None), "viewpoint_solves": self.ik_solves,
+                 "route": self.options.route.value, "route_viewpoints": len(self.route) - 1,
+                 "unseeable_points": unseeable, "target_coverage": self.target_frac,
+                 "progress": self.log.to_list()}
+        if self.time_hit or getattr(legs, "time_capped", 0):
+            extra["budget_hit"] = "time"
         return build_result(
             self.problem, PLANNER_NAME, _jsonable(self.options), status=status, reason=reason,
             started=self.t0, path=path, iterations=self.rounds, tree_size=len(self.pool), inspection=True,
-            extra={"first_solution_s": self.best.first_solution_s, "raw_cost": self.best.raw_cost,
-                   "candidates": len(self.pool), "connections": self.connections,
-                   "rrt_connections": self.rrt_connections, "unseeable_points": unseeable,
-                   "target_coverage": self.target_frac})
+            extra=extra)
 
     def _shortfall(self, n_seen: int) -> str:
         """Why the target coverage was not reached."""
-        seeable = self.start_seen | self.pool.seen_by_any()
+        seeable = self.pool.seen_by_any()
         never = [i for i in range(self.n_pts) if not seeable[i]]
         if never:
             return f"saw {n_seen}/{self.n_pts} points; no viewpoint found for {never}"

@@ -1,33 +1,30 @@
-"""Viewpoint-first inspection planner: cover, tour and the whole pipeline re-checked independently."""
+"""Viewpoint-first inspection planner: the whole anytime pipeline re-checked independently."""
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from planner.core.budget import Deadline
+from planner.core.metrics import Metric
 from planner.core.pathcheck import check_path
 from planner.core.problem import Goal, Inspection
 from planner.core.result import Status
 from planner.files.problem_file import load_problem
-from planner.inspection.tour import (
-    MAX_VALID_BATCHES,
-    TourOptions,
-    _cover,
-    _tour,
-    _TourRun,
-    _ViewpointPool,
-    plan_viewpoint_tour,
-)
+from planner.inspection.legs import DirectOrConnect, LegPlanner
+from planner.inspection.routing import RouteMethod
+from planner.inspection.tour import LegMode, TourOptions, plan_viewpoint_tour
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: Budgets generous enough that only the round/iteration counts bind (reproducible runs).
-SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0}
+#: Caps generous enough that only the counts bind (reproducible runs).
+SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0, "smooth_slice_s": 60.0}
+#: A small count budget: a few rounds on the room.
+SMALL = {"max_iterations": 3, "first_samples": 1000, "random_samples": 500, "ik_per_round": 16, **SLOW_OK}
 
 
 @pytest.fixture(scope="module")
@@ -35,67 +32,115 @@ def room():
     return load_problem(ROOT / "problems" / "room_inspection.json")
 
 
-def _open_tour_length(dist: np.ndarray, order: list[int]) -> float:
-    return float(sum(dist[order[i], order[i + 1]] for i in range(len(order) - 1)))
-
-
-def test_tour_is_optimal_on_small_instances():
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        pts = rng.uniform(0, 100, size=(7, 2))
-        dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
-        order = _tour(dist)
-        assert order[0] == 0 and sorted(order) == list(range(7))
-        brute = min(_open_tour_length(dist, [0, *p]) for p in itertools.permutations(range(1, 7)))
-        # 2-opt + or-opt is a heuristic; on 7 nodes it should be within 5 % of optimal
-        assert _open_tour_length(dist, order) <= 1.05 * brute + 1e-9
-
-
-def test_cover_reaches_the_needed_count(room):
-    rng = np.random.default_rng(1)
-    cand = _ViewpointPool(room)
-    qs = rng.uniform(-np.pi, np.pi, size=(20000, 4))
-    cand.add(qs[room.validity.is_valid(qs)])
-    assert len(cand) > 0
-    seeable = cand.seen.any(axis=0)
-    start_seen = room.visibility.seen(room.start)
-    chosen = _cover(cand, room.arm.joint_positions(room.start), int(seeable.sum()), start_seen, rng, noise=0.0)
-    covered = cand.seen[chosen].any(axis=0) | start_seen
-    assert covered.sum() == seeable.sum()
-    # greedy never takes a candidate that adds nothing
-    running = start_seen.copy()
-    for c in chosen:
-        assert (cand.seen[c] & ~running).any()
-        running |= cand.seen[c]
-
-
-@pytest.mark.slow
 def test_full_coverage_room_checked_independently(room):
-    res = plan_viewpoint_tour(room, TourOptions(improve_rounds=0, **SLOW_OK), np.random.default_rng(0))
+    res = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(0))
     assert res.solved, res.reason
     rep = check_path(room, res.path)
     assert rep.valid, rep.problems
     assert rep.coverage == 1.0 == res.coverage
     assert list(res.seen) == rep.seen
-    assert res.cost <= res.extra["raw_cost"] + 1e-9  # post-processing never lengthens
+    assert "budget_hit" not in res.extra
 
 
-@pytest.mark.slow
-def test_partial_coverage_and_reproducibility(room):
-    opts = TourOptions(coverage=0.5, improve_rounds=0, **SLOW_OK)
-    a = plan_viewpoint_tour(room, opts, np.random.default_rng(2))
-    b = plan_viewpoint_tour(room, opts, np.random.default_rng(2))
-    assert a.solved
-    rep = check_path(room, a.path)
-    assert rep.valid and rep.coverage >= 0.5
+def test_progress_is_monotone_and_ends_at_the_returned_path(room):
+    res = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(1))
+    prog = res.extra["progress"]
+    assert len(prog) >= 2
+    times = [e[0] for e in prog]
+    assert times == sorted(times)
+    for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog):
+        assert c1 > c0 or (c1 == c0 and k1 < k0)
+    rep = check_path(room, res.path)
+    assert prog[-1][1] == pytest.approx(rep.coverage)
+    assert prog[-1][2] == pytest.approx(rep.cost)
+    assert prog[0][1] == pytest.approx(check_path(room, room.start[None]).coverage)  # the start, at once
+
+
+def test_same_seed_same_path(room):
+    a = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(2))
+    b = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(2))
     np.testing.assert_array_equal(a.path, b.path)
+
+
+class _CancelAfter:
+    """A leg planner that cancels the run's deadline after ``n`` legs (records them)."""
+
+    def __init__(self, inner: LegPlanner, deadline: Deadline, n: int) -> None:
+        self.inner, self.deadline, self.n, self.legs = inner, deadline, n, 0
+
+    def costs(self, sources, targets):
+        return self.inner.costs(sources, targets)
+
+    def quick(self, sources, targets):
+        return self.inner.quick(sources, targets)
+
+    def connect(self, a, b, deadline):
+        self.legs += 1
+        if self.legs >= self.n:
+            self.deadline.cancel("test")
+        return self.inner.connect(a, b, deadline)
+
+
+def test_cancel_returns_the_best_valid_path(room):
+    deadline = Deadline()
+    rng = np.random.default_rng(3)
+    opts = TourOptions(**SMALL)
+    legs = _CancelAfter(DirectOrConnect(room, opts.legs, rng), deadline, n=3)
+    assert isinstance(legs, LegPlanner)
+    res = plan_viewpoint_tour(room, opts, rng, deadline=deadline, legs=legs)
+    assert res.status is Status.TIMEOUT and "stopped: test" in res.reason
+    assert res.extra["budget_hit"] == "time"
+    rep = check_path(room, res.path)
+    assert rep.valid, rep.problems
+    start_cov = check_path(room, room.start[None]).coverage
+    assert rep.coverage > start_cov  # the legs planned before the cancel are kept
+    assert res.extra["progress"][-1][1] == pytest.approx(rep.coverage)
+
+
+def test_an_expired_deadline_returns_the_start(room):
+    deadline = Deadline()
+    deadline.cancel()
+    res = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(0), deadline=deadline)
+    assert res.status is Status.TIMEOUT and res.extra["budget_hit"] == "time"
+    assert check_path(room, res.path).valid and len(res.path) == 1
+
+
+def test_a_cspace_scene_gets_cspace_short_paths(room):
+    """Over three seeds, the tour of the cspace-priced scene is shorter in cspace than the tour
+    of the joints-priced scene (the router's own metric test is in test_routing.py)."""
+    opts = TourOptions(**SMALL)
+    total = {Metric.JOINTS: 0.0, Metric.CSPACE: 0.0}
+    for seed in range(3):
+        for metric in total:
+            res = plan_viewpoint_tour(room.with_cost(metric), opts, np.random.default_rng(seed))
+            rep = check_path(room, res.path)
+            assert rep.valid and rep.coverage == 1.0
+            total[metric] += rep.costs["cspace"]
+            if metric is Metric.CSPACE:
+                assert res.cost == pytest.approx(rep.costs["cspace"])  # priced in the scene's metric
+    assert total[Metric.CSPACE] < 0.9 * total[Metric.JOINTS]
+
+
+@pytest.mark.parametrize("kwargs", [{"route": RouteMethod.GREEDY}, {"leg_mode": LegMode.ROADMAP}])
+def test_other_modes_give_valid_paths(room, kwargs):
+    res = plan_viewpoint_tour(room, TourOptions(**{**SMALL, **kwargs}), np.random.default_rng(5))
+    rep = check_path(room, res.path)
+    assert rep.valid, rep.problems
+    assert rep.coverage >= 0.9
+
+
+def test_partial_coverage(room):
+    res = plan_viewpoint_tour(room, TourOptions(coverage=0.5, **SMALL), np.random.default_rng(2))
+    assert res.solved
+    rep = check_path(room, res.path)
+    assert rep.valid and rep.coverage >= 0.5
 
 
 def test_unseeable_points_are_reported(room):
     # a point inside the wall and one far beyond reach + range cannot be seen by any config
     pts = np.vstack((room.inspection.points[:3], [[90.0, 150.0], [298.0, 298.0]]))
     problem = dataclasses.replace(room, inspection=Inspection(points=pts))
-    res = plan_viewpoint_tour(problem, TourOptions(improve_rounds=0, **SLOW_OK), np.random.default_rng(0))
+    res = plan_viewpoint_tour(problem, TourOptions(**SMALL), np.random.default_rng(0))
     assert not res.solved
     assert 3 in res.extra["unseeable_points"]
     rep = check_path(problem, res.path)
@@ -104,7 +149,8 @@ def test_unseeable_points_are_reported(room):
 
 
 @pytest.mark.parametrize("kwargs", [{"coverage": 0.0}, {"ik_per_point": 0}, {"connect_time_s": 0.0},
-                                    {"max_iterations": 0}, {"random_samples": -1}])
+                                    {"max_iterations": 0}, {"random_samples": -1}, {"local_sigma": -1.0},
+                                    {"min_improvement": 1.0}, {"route": "nope"}, {"leg_mode": "nope"}])
 def test_bad_options(kwargs):
     with pytest.raises(ValueError):
         TourOptions(**kwargs)
@@ -117,9 +163,9 @@ def test_no_inspection_points_is_a_failed_result():
     assert len(res.path) == 0 and res.planner == "viewpoint-tour"
 
 
-def _reject_all(problem, monkeypatch) -> list[int]:
-    """Make ``problem``'s state validity reject every configuration; returns the call log
-    (configurations per call)."""
+def test_a_run_without_valid_samples_returns(room, monkeypatch):
+    """No valid random state: every round still ends, a result comes back."""
+    problem = dataclasses.replace(room)  # its own checkers: the patch stays local
     calls: list[int] = []
 
     def is_valid(q):
@@ -128,27 +174,11 @@ def _reject_all(problem, monkeypatch) -> list[int]:
         return np.zeros(len(q), dtype=bool)
 
     monkeypatch.setattr(problem.validity, "is_valid", is_valid)
-    return calls
-
-
-def test_random_valid_gives_up_after_its_batch_cap(room, monkeypatch):
-    problem = dataclasses.replace(room)  # its own checkers: the patch stays local
-    run = _TourRun(problem, TourOptions(), np.random.default_rng(0), time.perf_counter())
-    calls = _reject_all(problem, monkeypatch)
-    qs = run._random_valid(10)
-    assert qs.shape == (0, problem.arm.n_joints)
-    assert len(calls) == MAX_VALID_BATCHES
-
-
-def test_a_run_without_valid_samples_returns(room, monkeypatch):
-    """No valid random state: fewer IK references, every round still ends, a result comes back."""
-    problem = dataclasses.replace(room)
-    calls = _reject_all(problem, monkeypatch)
-    opts = TourOptions(ik_per_point=2, ik_per_round=3, random_samples=100, max_iterations=2, improve_rounds=0,
-                       connect_iterations=20, smooth=False, **SLOW_OK)
+    opts = TourOptions(ik_per_round=3, random_samples=100, max_iterations=2, connect_iterations=20, smooth=False,
+                       **SLOW_OK)
     res = plan_viewpoint_tour(problem, opts, np.random.default_rng(0))
     assert res.status in (Status.SOLVED, Status.TIMEOUT)
-    assert len(res.path) >= 1 and len(calls) >= MAX_VALID_BATCHES
+    assert len(res.path) >= 1 and len(calls) >= 2
 
 
 def test_connection_sub_problems_share_the_built_checkers(room):
