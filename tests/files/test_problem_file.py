@@ -127,6 +127,10 @@ BAD_DICTS = [
     ("course: missing OBSTACLES", edited(COURSE, "OBSTACLES", DELETE), "OBSTACLES"),
     ("course: missing START", edited(COURSE, "START", DELETE), "START"),
     ("course: WIDTH is a string", edited(COURSE, "WIDTH", "300"), "WIDTH"),
+    # bounds are [0, WIDTH - 1] x [0, HEIGHT - 1]: WIDTH or HEIGHT <= 1 leaves no world
+    ("course: WIDTH 1", edited(COURSE, "WIDTH", 1), "WIDTH"),
+    ("course: HEIGHT 1", edited(COURSE, "HEIGHT", 1), "HEIGHT"),
+    ("course: WIDTH 0.5", edited(COURSE, "WIDTH", 0.5), "WIDTH"),
     ("course: START arity", edited(COURSE, "START", [0.78, -0.78]), "START"),
     ("course: GOAL NaN", edited(COURSE, "GOAL.2", NAN), "GOAL[2]"),
     ("course: GOAL invalid", edited(COURSE, "GOAL", [-0.5, 0, 0, 0]), "GOAL"),
