@@ -12,6 +12,8 @@ Variants (``--variants``):
                  verified start
 ``old``          the issue-4 default: IPOPT, 100 iterations per start, no fallback
 ``ipopt``        IPOPT with the new search (fallback, reference shortcut)
+``sqp-8``        the SQP with at most 8 iterations per start
+``sqp-12``       the SQP with at most 12 iterations per start
 ``sqp-15``       the SQP with at most 15 iterations per start
 ``sqp-50``       the SQP with at most 50 iterations per start
 ``no-fallback``  the SQP without the fallback to a verified start
@@ -78,6 +80,8 @@ VARIANTS: dict[str, ViewpointOptions] = {
     "new": ViewpointOptions(),
     "old": OLD,
     "ipopt": ViewpointOptions(method=NlpMethod.IPOPT, max_iter=100),
+    "sqp-8": ViewpointOptions(max_iter=8),
+    "sqp-12": ViewpointOptions(max_iter=12),
     "sqp-15": ViewpointOptions(max_iter=15),
     "sqp-50": ViewpointOptions(max_iter=50),
     "no-fallback": ViewpointOptions(fallback=False),

@@ -16,13 +16,20 @@ and re-solved with parameters (target point, reference configuration, margin):
   clearances are separating lines (see :mod:`planner.core.symbolic`), non-convex obstacles are split
   into convex pieces, and the NLP is posed in units of the arm's reach.
 
-Every answer is verified with the exact core predicates (:meth:`ArmValidity.is_valid` and
-:meth:`Visibility.seen`); IPOPT's status is reported but never trusted. Starts, in order:
+The NLP is solved by CasADi's SQP (``sqpmethod``, L-BFGS Hessian, DAQP for the QPs: ~0.1 ms
+per iteration, against IPOPT's ~1.5 ms fixed cost per call); when its answer from a start fails
+the check, IPOPT solves again from that start (:attr:`ViewpointOptions.rescues`), and a hard
+target (no constructive candidate sees it) is solved by IPOPT throughout. Every answer is
+verified with the exact core predicates (:meth:`ArmValidity.is_valid` and
+:meth:`Visibility.seen`); the solvers' status is reported but never trusted. Starts, in order:
 constructive ones — the reference, the arm stretched toward the target and the best
 configurations of a pool of valid configurations sampled once per solver, ranked by how well
 they already see the target (:meth:`ViewpointSolver.ranked_starts`) — then random valid
-configurations, up to ``max_starts``. A target inside an obstacle or beyond reach + range fails
-at once, without a solve.
+configurations, up to ``max_starts``. The reference itself is the answer when it already sees
+the target within the margin; when every start failed, the best verified constructive candidate
+is (:attr:`ViewpointOptions.fallback`). A target inside an obstacle or beyond reach + range fails
+at once, without a solve. What a solve needs of a target apart from the reference (visibility
+check, shortlist, margins) is cached per solver, so solving the same points again is cheaper.
 
 The seed's naive gradient descent on ``J`` is kept as :attr:`ViewpointMode.GRADIENT`, the
 baseline of ``scripts/bench_viewpoint.py``.
@@ -111,7 +118,7 @@ TARGET_CACHE_SIZE = 2048
 TIME_REASON = "time budget used up"
 #: Default solver iterations per start: the SQP needs a median of 7-14 here, and 15 or 50
 #: give the same verified success (``scripts/bench_viewpoint.py``).
-DEFAULT_MAX_ITER = 20
+DEFAULT_MAX_ITER = 15
 #: IPOPT iterations of a rescue solve (the issue-4 default of the IPOPT solver).
 RESCUE_MAX_ITER = 100
 #: Backtracking steps of the SQP's line search (CasADi's default).
@@ -413,7 +420,7 @@ class ViewpointSolver:
     """Viewpoint IK for one arm in one world; build once, solve many times.
 
     Building samples the start pool and builds the NLP (a few tenths of a second); a solve
-    costs a few IPOPT iterations. Inputs and outputs are in workspace units and radians.
+    costs ten or so SQP iterations (a few milliseconds). Inputs and outputs are in workspace units and radians.
 
     Parameters
     ----------
@@ -629,6 +636,33 @@ class ViewpointSolver:
             return ViewpointResult(None, False, math.inf, time.perf_counter() - t0, 0, 0, "", data.reason)
         rng = rng if rng is not None else np.random.default_rng(DEFAULT_START_SEED)
         return _Search(self, query, data, rng, t0, resolve(deadline, self.options.max_time_s)).run()
+
+    def solve_many(self, targets: np.ndarray, q_refs: np.ndarray | None = None,
+                   rng: np.random.Generator | None = None, margin: float | None = None,
+                   deadline: Deadline | None = None) -> list[ViewpointResult]:
+        """:meth:`solve` for each of ``targets`` ``(T, 2)`` in order, under one deadline.
+
+        ``q_refs`` is ``None``, one reference ``(n,)`` for all, or one per target ``(T, n)``; the
+        random starts of all solves come from the one ``rng``, in order, so the results equal
+        those of the same :meth:`solve` calls in a loop. Once ``deadline`` expired the remaining
+        targets fail at once, without work (reason :data:`TIME_REASON`). Repeated targets (and
+        targets solved before) reuse the solver's per-target data.
+        """
+        targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+        refs: list[np.ndarray | None]
+        if q_refs is None:
+            refs = [None] * len(targets)
+        else:
+            q_refs = np.asarray(q_refs, dtype=float)
+            refs = list(np.broadcast_to(q_refs, (len(targets), self.arm.n_joints)))
+        rng = rng if rng is not None else np.random.default_rng(DEFAULT_START_SEED)
+        out = []
+        for target, q_ref in zip(targets, refs):
+            if deadline is not None and deadline.expired():
+                out.append(ViewpointResult(None, False, math.inf, 0.0, 0, 0, "", f"{TIME_REASON} before a start"))
+            else:
+                out.append(self.solve(target, q_ref=q_ref, rng=rng, margin=margin, deadline=deadline))
+        return out
 
     def _query(self, target: np.ndarray, q_ref: np.ndarray | None, margin: float | None) -> _Query:
         """The checked inputs of one solve (``ValueError`` for a bad target, reference or margin)."""

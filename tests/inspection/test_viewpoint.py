@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,12 +12,15 @@ import pytest
 from planner.app.cli import main
 from planner.core import reference
 from planner.core.arm import Arm
+from planner.core.budget import Deadline
 from planner.core.metrics import Metric, distance
 from planner.core.problem import Problem
 from planner.core.visibility import Visibility
 from planner.core.world import World
 from planner.files.problem_file import load_problem
 from planner.inspection.viewpoint import (
+    TIME_REASON,
+    NlpMethod,
     Symbolics,
     ViewpointMode,
     ViewpointOptions,
@@ -28,6 +32,15 @@ from planner.inspection.viewpoint import (
 
 #: Room points: both bottom corners, the two top corners, the middle of each wall.
 ROOM_POINTS = (0, 5, 9, 13, 18, 23, 27)
+#: iris_like points no solve of ``scripts/bench_viewpoint.py`` (any solver, 20 starts) saw: the
+#: base itself and the wall behind the thin obstacle at x = 0.01..0.04, y = 0.85..1.02.
+IRIS_UNSEEN = frozenset({50, *range(349, 358)})
+
+
+def assert_verified(problem: Problem, q: np.ndarray, point: int) -> None:
+    """The problem's own exact checkers say ``q`` is valid and sees inspection point ``point``."""
+    assert problem.validity.is_valid(q)
+    assert problem.visibility.seen(q)[point]
 
 
 def assert_sees(problem: Problem, q: np.ndarray, target: np.ndarray) -> None:
@@ -127,9 +140,109 @@ def test_a_walled_in_point_uses_its_budget_and_fails_without_exception() -> None
     assert r.starts_used == 3 and "3 start(s)" in r.reason
 
 
+def test_every_room_point_is_seen_within_a_fixed_budget(room_inspection: Problem) -> None:
+    """All 28 points from 2 random starts each, default budget: the benchmark's >= 99 %, here
+    all 56 (one miss would be 98.2 %); every answer passes the problem's exact checkers."""
+    solver = ViewpointSolver(room_inspection.arm, room_inspection.world)
+    starts = start_configs(room_inspection, 2, seed=7)
+    rng = np.random.default_rng(7)
+    for i, target in enumerate(room_inspection.inspection.points):
+        for q_ref in starts:
+            r = solver.solve(target, q_ref=q_ref, rng=rng)
+            assert r.success, (i, r.reason)
+            assert_verified(room_inspection, r.config, i)
+            assert r.starts_used <= solver.options.max_starts
+
+
+def test_iris_like_points_are_seen_within_a_fixed_budget(problems_dir) -> None:
+    """Every 8th iris_like point (5 links, unlimited range, self-occlusion, joint 0 limited):
+    every point some solver can see is seen, verified by the problem's exact checkers."""
+    problem = load_problem(problems_dir / "iris_like.json")
+    solver = ViewpointSolver(problem.arm, problem.world)
+    (q_ref,) = start_configs(problem, 1, seed=4)
+    rng = np.random.default_rng(4)
+    points = range(0, problem.n_points, 8)
+    failed = []
+    for i in points:
+        r = solver.solve(problem.inspection.points[i], q_ref=q_ref, rng=rng)
+        if r.success:
+            assert_verified(problem, r.config, i)
+            assert 0.0 <= r.config[0] <= math.pi
+        else:
+            failed.append(i)
+    assert set(failed) <= IRIS_UNSEEN
+    assert len(failed) < len(points) // 10  # the unseeable points are few (here 352 only)
+
+
+def test_a_reference_that_already_sees_the_target_is_the_answer(room_inspection: Problem) -> None:
+    solver = ViewpointSolver(room_inspection.arm, room_inspection.world)
+    target = room_inspection.inspection.points[9]
+    first = solver.solve(target, q_ref=start_configs(room_inspection, 1, seed=8)[0])
+    assert first.success and first.origin == "nlp" and first.iterations >= 1
+    again = solver.solve(target, q_ref=first.config, margin=0.05)
+    assert again.success and again.origin == "reference" and again.iterations == 0
+    assert np.array_equal(again.config, first.config) and again.starts_used == 1
+
+
+def test_fallback_answers_a_verified_start_when_every_solve_fails(room_inspection: Problem) -> None:
+    """One SQP iteration, no rescue, one start: most solves fail the check, and the best
+    verified constructive candidate is the answer instead; without the fallback they fail."""
+    options = ViewpointOptions(max_iter=1, rescues=0, max_starts=1, pool_size=512)
+    solver = ViewpointSolver(room_inspection.arm, room_inspection.world, options)
+    strict = ViewpointSolver(room_inspection.arm, room_inspection.world, replace(options, fallback=False))
+    (q_ref,) = start_configs(room_inspection, 1, seed=9)
+    origins = []
+    for i in ROOM_POINTS:
+        target = room_inspection.inspection.points[i]
+        r = solver.solve(target, q_ref=q_ref)
+        origins.append(r.origin if r.success else None)
+        if r.success:
+            assert_verified(room_inspection, r.config, i)
+        if r.origin == "start":
+            assert not strict.solve(target, q_ref=q_ref).success
+    assert origins.count("start") >= 2
+
+
+def test_deadline_stops_further_starts() -> None:
+    walls = tuple(np.array(w, dtype=float) for w in (
+        [[100, 100], [140, 100], [140, 105], [100, 105]], [[100, 135], [140, 135], [140, 140], [100, 140]],
+        [[100, 105], [105, 105], [105, 135], [100, 135]], [[135, 105], [140, 105], [140, 135], [135, 135]]))
+    world = World((0.0, 0.0, 299.0, 299.0), walls)
+    solver = get_solver(Arm(), world, ViewpointOptions(max_starts=3, pool_size=256))
+    target = np.array([120.0, 120.0])
+    expired = Deadline.after(0.0)
+    r = solver.solve(target, rng=np.random.default_rng(0), deadline=expired)
+    assert not r.success and r.starts_used == 0 and r.reason.startswith(TIME_REASON)
+    cancelled = Deadline.after(math.inf)
+    cancelled.cancel()
+    assert solver.solve(target, rng=np.random.default_rng(0), deadline=cancelled).starts_used == 0
+    assert solver.solve(target, rng=np.random.default_rng(0), deadline=Deadline.after(math.inf)).starts_used == 3
+    many = solver.solve_many(np.array([target, [150.0, 150.0]]), deadline=expired)
+    assert [m.starts_used for m in many] == [0, 0] and all(TIME_REASON in m.reason for m in many)
+
+
+def test_same_seed_same_answers_whatever_was_solved_before(room_inspection: Problem) -> None:
+    """The per-target cache and the call history change nothing; solve_many equals the loop."""
+    arm, world = room_inspection.arm, room_inspection.world
+    targets = room_inspection.inspection.points[[3, 12, 21]]
+    refs = start_configs(room_inspection, 3, seed=10)
+    a = ViewpointSolver(arm, world)
+    looped = [a.solve(t, q_ref=q, rng=np.random.default_rng(1)) for t, q in zip(targets, refs)]
+    again = a.solve(targets[2], q_ref=refs[2], rng=np.random.default_rng(1))
+    fresh = ViewpointSolver(arm, world).solve(targets[2], q_ref=refs[2], rng=np.random.default_rng(1))
+    assert np.array_equal(again.config, looped[2].config) and np.array_equal(fresh.config, looped[2].config)
+    batch = ViewpointSolver(arm, world).solve_many(targets, refs, rng=np.random.default_rng(1))
+    rng = np.random.default_rng(1)
+    loop = [a.solve(t, q_ref=q, rng=rng) for t, q in zip(targets, refs)]
+    assert all(np.array_equal(b.config, c.config) for b, c in zip(batch, loop))
+    assert all(r.success for r in batch)
+
+
 def test_objective_mode_and_mx_expand_also_find_verified_viewpoints(room_inspection: Problem) -> None:
-    for options in (ViewpointOptions(mode="objective"), ViewpointOptions(symbolics="mx-expand")):
+    for options in (ViewpointOptions(mode="objective"), ViewpointOptions(symbolics="mx-expand"),
+                    ViewpointOptions(method="ipopt", max_iter=100)):
         assert isinstance(options.mode, ViewpointMode) and isinstance(options.symbolics, Symbolics)
+        assert isinstance(options.method, NlpMethod)
         solver = get_solver(room_inspection.arm, room_inspection.world, options)
         for i in (4, 16, 24):
             target = room_inspection.inspection.points[i]
@@ -189,7 +302,8 @@ def test_solvers_are_cached_per_arm_world_and_options(room_inspection: Problem) 
 
 
 @pytest.mark.parametrize("bad", [{"margin": 1.0}, {"max_starts": 0}, {"mode": "newton"},
-                                 {"mu_strategy": "fast"}, {"clearance": -1.0}, {"max_time_s": 0.0}])
+                                 {"mu_strategy": "fast"}, {"clearance": -1.0}, {"max_time_s": 0.0},
+                                 {"method": "newton"}, {"rescues": -1}, {"dual_tol": 0.0}, {"rescue_iter": 0}])
 def test_options_are_checked(bad: dict) -> None:
     with pytest.raises(ValueError):
         ViewpointOptions(**bad)
