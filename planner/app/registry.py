@@ -48,6 +48,13 @@ def _rrt_connect() -> tuple[type, Runner]:
 
 
 @functools.cache
+def _prm() -> tuple[type, Runner]:
+    from planner.motion.prm import PrmOptions, plan_prm
+
+    return PrmOptions, plan_prm
+
+
+@functools.cache
 def _rrt() -> tuple[type, Runner]:
     from planner.motion.rrt import RrtOptions, plan_rrt
 
@@ -118,6 +125,7 @@ class PlannerEntry:
 REGISTRY: dict[str, PlannerEntry] = {e.name: e for e in (
     PlannerEntry("rrt-connect", _rrt_connect),
     PlannerEntry("rrt", _rrt),
+    PlannerEntry("prm", _prm),
     *(PlannerEntry(OMPL_PREFIX + p.value, _ompl, fixed=(("planner", p),)) for p in OmplPlanner),
     PlannerEntry("rrt-inspect", _rrt_inspect, inspection=True),
     PlannerEntry("viewpoint-tour", _viewpoint_tour, inspection=True),

@@ -1,0 +1,136 @@
+"""k-nearest neighbours of arm configurations under a planning metric, with a k-d tree.
+
+None of the three metrics is a Minkowski distance a k-d tree can search directly, but each has a
+Euclidean *embedding* whose distance never exceeds it (and is within a small factor of it):
+
+``joints``
+    the positions of joints 1..n (end effector included), flattened: the Euclidean norm of the
+    stacked differences is at most the metric, the sum of their norms;
+``ee``
+    the end-effector position: the embedding distance *is* the metric;
+``cspace``
+    ``(cos q, sin q)`` of every free joint (the chord ``2 |sin(d / 2)|`` is at most the wrapped arc
+    ``|d|``) and the plain angle of every limited joint (which never wraps).
+
+:meth:`NeighbourIndex.nearest` asks the tree (``scipy.spatial.cKDTree``) for
+``CANDIDATE_FACTOR * k`` candidates by embedding distance, ranks them by the true metric and keeps
+the best ``k``: exact for ``ee``; for ``joints`` and ``cspace`` the true ``k`` nearest among the
+candidates (an exact search would need about 2^4 times more candidates in four joints, because the
+embedding can undershoot the metric by up to ``sqrt(n)``; see ``scripts/bench_prm.py --recall``
+for the measured recall). Distances, and so edge weights, are always the true metric.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from planner.core.arm import Arm
+from planner.core.metrics import Metric, joint_delta
+
+#: Candidates asked of the k-d tree per wanted neighbour before the exact re-ranking.
+CANDIDATE_FACTOR = 2
+
+
+class MetricKeys:
+    """The Euclidean embedding of a metric and the metric computed from it.
+
+    Parameters
+    ----------
+    arm
+        The arm (forward kinematics, which joints wrap).
+    metric
+        The planning metric.
+    """
+
+    def __init__(self, arm: Arm, metric: Metric) -> None:
+        self.arm, self.metric = arm, Metric(metric)
+        self._free = ~arm.limited
+
+    def keys(self, q: np.ndarray) -> np.ndarray:
+        """Embedding ``(B, D)`` of configurations ``(B, n)``."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if self.metric is Metric.CSPACE:
+            free = q[:, self._free]
+            return np.hstack((np.cos(free), np.sin(free), q[:, ~self._free]))
+        pts = self.arm.joint_positions(q)[:, 1:, :]
+        if self.metric is Metric.EE:
+            return pts[:, -1, :].copy()
+        return pts.reshape(len(q), -1)
+
+    def true_distance(self, qa: np.ndarray | None, ka: np.ndarray | None, qb: np.ndarray | None,
+                      kb: np.ndarray | None) -> np.ndarray:
+        """The metric between configurations (``qa``, ``qb``) with keys (``ka``, ``kb``); broadcasts.
+
+        ``cspace`` needs only the configurations, ``joints`` and ``ee`` only the keys.
+        """
+        if self.metric is Metric.CSPACE:
+            d = joint_delta(self.arm, qa, qb)
+            return np.sqrt((d * d).sum(axis=-1))
+        diff = ka - kb
+        if self.metric is Metric.EE:
+            return np.hypot(diff[..., 0], diff[..., 1])
+        return np.hypot(diff[..., 0::2], diff[..., 1::2]).sum(axis=-1)
+
+
+class NeighbourIndex:
+    """A k-d tree over fixed configurations answering k-nearest-neighbour queries.
+
+    Parameters
+    ----------
+    keys
+        The metric and its embedding.
+    configs
+        Indexed configurations ``(N, n)`` (radians).
+    """
+
+    def __init__(self, keys: MetricKeys, configs: np.ndarray) -> None:
+        self.metric_keys = keys
+        self.configs = np.asarray(configs, dtype=float)
+        self.keys = keys.keys(self.configs) if len(self.configs) else np.zeros((0, 2))
+        self.tree = cKDTree(self.keys) if len(self.configs) else None
+
+    def __len__(self) -> int:
+        return len(self.configs)
+
+    def distances(self, q: np.ndarray, keys: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Metric from query rows ``q`` ``(B, n)`` (keys ``(B, D)``) to indexed points ``idx`` ``(B, m)``."""
+        if self.metric_keys.metric is Metric.CSPACE:
+            return self.metric_keys.true_distance(q[:, None, :], None, self.configs[idx], None)
+        return self.metric_keys.true_distance(None, keys[:, None, :], None, self.keys[idx])
+
+    def nearest(self, q: np.ndarray, k: int, self_rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest indexed points of each query row among its embedding candidates, nearest
+        first (ties in the tree's order).
+
+        Parameters
+        ----------
+        q
+            Query configurations ``(B, n)``.
+        k
+            Neighbours wanted per row.
+        self_rows
+            For queries that are indexed points themselves: their indices ``(B,)`` (``q`` must be
+            ``configs[self_rows]``); a point is not its own neighbour.
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            Indices ``(B, k')`` and metric distances ``(B, k')``, ``k' = min(k, N - excluded)``;
+            fewer than ``k'`` real neighbours are padded with distance ``inf``.
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        n_excl = 0 if self_rows is None else 1
+        k = min(k, len(self) - n_excl)
+        if k <= 0 or self.tree is None:
+            return np.zeros((len(q), 0), dtype=np.int64), np.zeros((len(q), 0))
+        keys = self.metric_keys.keys(q) if self_rows is None else self.keys[self_rows]
+        kc = min(len(self), k * CANDIDATE_FACTOR + n_excl)
+        _, idx = self.tree.query(keys, k=kc)
+        idx = idx.reshape(len(q), kc).astype(np.int64)
+        d = self.distances(q, keys, idx)
+        if self_rows is not None:
+            d[idx == np.asarray(self_rows)[:, None]] = np.inf
+        order = np.argsort(d, axis=1, kind="stable")[:, :k]  # ties: the tree's order
+        best, best_d = np.take_along_axis(idx, order, 1), np.take_along_axis(d, order, 1)
+        return best, best_d

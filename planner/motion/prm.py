@@ -1,0 +1,202 @@
+"""Lazy, batched probabilistic roadmap (``prm``): many samples and edges per call, few checks.
+
+Each growth round adds a batch of valid nodes to a :class:`~planner.motion.roadmap.Roadmap`
+(uniform samples screened by the bounds, plus Gaussian and bridge-test samples near obstacles
+and in narrow passages; one validity call per chunk), connects every node to its exact ``k``
+nearest neighbours under the planning metric, and queries it: the start and the goal states
+(:func:`planner.motion.goals.make_goal_region`) join as temporary nodes, Dijkstra finds the
+shortest path, and only that path's unchecked edges are certified, in ONE batched motion call;
+invalid edges leave the graph and the search repeats. A query that finds no path grows the
+roadmap by another batch. The returned path's every motion is certified in path order.
+
+Work is bounded by counts (growth rounds, samples per round, searches per query), so the seed
+alone decides the result; ``max_time_s`` and the caller's deadline are caps.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.budget import Deadline, resolve
+from planner.core.metrics import Metric
+from planner.core.problem import Problem
+from planner.core.result import PlanResult, Status, Tree
+from planner.motion.goals import GoalMode, GoalRegion, make_goal_region
+from planner.motion.roadmap import Roadmap, RoadmapOptions
+from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
+
+log = logging.getLogger(__name__)
+
+#: Name of this planner in results and path files.
+PLANNER_NAME = "prm"
+#: Default growth rounds (roadmap batches).
+DEFAULT_ROUNDS = 20
+
+
+@dataclass(frozen=True)
+class PrmOptions:
+    """Options of :func:`plan_prm`.
+
+    Attributes
+    ----------
+    max_time_s
+        Wall-clock cap (seconds).
+    max_iterations
+        Growth rounds: roadmap batches added before giving up (a count; decides by default).
+    samples
+        Valid uniform nodes per batch.
+    gaussian
+        Valid Gaussian nodes (near obstacles) per batch.
+    bridge
+        Valid bridge-test nodes (narrow passages) per batch.
+    focus
+        Valid nodes per batch drawn around the start and the goal states (a goal deep in a pocket
+        gets nodes next to it).
+    gaussian_std
+        Standard deviation of the Gaussian sampler's offsets (radians per joint).
+    bridge_std
+        Standard deviation of the bridge test's offsets (radians per joint).
+    focus_std
+        Standard deviation of the focus samples' offsets (radians per joint).
+    neighbours
+        Nearest neighbours each node (and the start and the goal states) is connected to.
+    max_draws
+        Raw draws per wanted node before a sampler gives up (a count).
+    max_searches
+        Dijkstra searches (each followed by one batched edge check) per query.
+    metric
+        Planning metric of the neighbours and edge weights; ``None``: the problem's cost metric.
+    goal_mode
+        ``POSITION``: roadmap nodes whose end effector reaches the goal count as goals too;
+        ``CONFIG``: only the goal states do.
+    ik_solutions
+        Goal states computed by inverse kinematics for a position-only goal.
+    """
+
+    max_time_s: float = 10.0
+    max_iterations: int = DEFAULT_ROUNDS
+    samples: int = 400
+    gaussian: int = 200
+    bridge: int = 50
+    focus: int = 100
+    gaussian_std: float = 0.15
+    bridge_std: float = 0.5
+    focus_std: float = 0.3
+    neighbours: int = 10
+    max_draws: int = 200
+    max_searches: int = 500
+    metric: Metric | None = None
+    goal_mode: GoalMode = GoalMode.POSITION
+    ik_solutions: int = 8
+
+    def __post_init__(self) -> None:
+        check_budgets(self.max_time_s, self.max_iterations)
+        if self.metric is not None:
+            object.__setattr__(self, "metric", Metric(self.metric))
+        object.__setattr__(self, "goal_mode", GoalMode(self.goal_mode))
+        if self.ik_solutions < 1:
+            raise ValueError(f"ik_solutions must be >= 1, got {self.ik_solutions}")
+        self.roadmap_options(Metric.JOINTS)  # the roadmap options check the rest
+
+    def roadmap_options(self, metric: Metric) -> RoadmapOptions:
+        """The roadmap options these options imply, with planning metric ``metric``."""
+        return RoadmapOptions(samples=self.samples, gaussian=self.gaussian, bridge=self.bridge, focus=self.focus,
+                              gaussian_std=self.gaussian_std, bridge_std=self.bridge_std, focus_std=self.focus_std,
+                              neighbours=self.neighbours, max_draws=self.max_draws,
+                              max_searches=self.max_searches, metric=metric)
+
+
+def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,
+             deadline: Deadline | None = None, roadmap: Roadmap | None = None) -> PlanResult:
+    """Plan a motion to ``problem``'s goal with the lazy batched PRM.
+
+    Parameters
+    ----------
+    problem
+        A problem with a goal.
+    options
+        Budgets, batch sizes, neighbours, metric, goal mode.
+    rng
+        The run's only source of randomness (default: a fresh unseeded generator).
+    deadline
+        The caller's deadline (also capped at ``options.max_time_s``); cancelling it stops the run.
+    roadmap
+        A roadmap of this problem's arm and world to query (and grow) instead of a new one; its
+        own options then decide the batches and the metric.
+
+    Returns
+    -------
+    PlanResult
+        ``SOLVED`` with a certified path, ``TIMEOUT`` when the growth rounds or the time ran
+        out, ``FAILED`` without goal states. ``extra`` holds the roadmap's figures.
+    """
+    options = options or PrmOptions()
+    rng = rng if rng is not None else np.random.default_rng()
+    t0 = time.perf_counter()
+    try:
+        goal = make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
+    except ValueError as exc:
+        return failed_result(problem, PLANNER_NAME, options, str(exc), t0)
+    if roadmap is None:
+        roadmap = Roadmap(problem, options.roadmap_options(options.metric or problem.cost_metric), rng)
+    return _PrmRun(problem, options, goal, roadmap, t0, resolve(deadline, options.max_time_s)).solve()
+
+
+class _PrmRun:
+    """One PRM run: grow the roadmap and query it until a path is found or the budget ends."""
+
+    def __init__(self, problem: Problem, options: PrmOptions, goal: GoalRegion, roadmap: Roadmap,
+                 t0: float, deadline: Deadline) -> None:
+        self.problem, self.options, self.goal, self.roadmap = problem, options, goal, roadmap
+        self.t0, self.deadline = t0, deadline
+        self.start = np.asarray(problem.start, dtype=float)
+        self.log = ProgressLog(t0)
+        self.rounds = 0
+
+    def tree(self, nodes: np.ndarray) -> Tree:
+        """For pictures: the start, then the shortest-path tree over the certified roadmap edges
+        from the path's first roadmap node (the direct path itself when it has none)."""
+        rm, n = self.roadmap, len(self.roadmap)
+        inner = nodes[nodes < n]
+        if not len(inner):
+            return Tree(configs=self.start[None].copy(), parents=np.array([-1]))
+        order, parents = rm.certified_tree(int(inner[0]))
+        parents = np.where(parents >= 0, parents + 1, 0)
+        return Tree(configs=np.vstack((self.start, rm.nodes[order])), parents=np.concatenate(([-1], parents)))
+
+    def finish(self, status: Status, reason: str, path: np.ndarray | None = None,
+               time_hit: bool = False, trees: tuple[Tree, ...] = ()) -> PlanResult:
+        rm = self.roadmap
+        extra = {"progress": self.log.to_list(), "growth_rounds": self.rounds, "roadmap_nodes": len(rm),
+                 "roadmap_edges": len(rm.pairs), "edges_checked": rm.stats.edges_checked,
+                 "edges_invalid": rm.stats.edges_invalid, "searches": rm.stats.searches,
+                 "metric": rm.metric.value}
+        if time_hit:
+            extra["budget_hit"] = "time"
+        return build_result(self.problem, PLANNER_NAME, self.options, status=status, reason=reason,
+                            started=self.t0, path=path, iterations=self.rounds, tree_size=len(rm), trees=trees,
+                            extra=extra)
+
+    def solve(self) -> PlanResult:
+        """Query (when the roadmap has nodes), grow, repeat."""
+        if self.goal.mode is GoalMode.POSITION and self.goal.reached(self.start)[0]:
+            return self.finish(Status.SOLVED, "the start reaches the goal", self.start[None].copy())
+        test = self.goal.reached if self.goal.mode is GoalMode.POSITION else None
+        while True:
+            if len(self.roadmap):
+                out = self.roadmap.query(self.start, self.goal.configs, self.deadline, goal_test=test)
+                if out.path is not None:
+                    self.log.record(None, self.problem.path_cost(out.path))
+                    return self.finish(Status.SOLVED, f"roadmap path found after {self.rounds} growth rounds",
+                                       out.path, trees=(self.tree(out.nodes),))
+            if self.deadline.expired():
+                return self.finish(Status.TIMEOUT, time_reason(self.deadline, self.options.max_time_s),
+                                   time_hit=True)
+            if self.rounds >= self.options.max_iterations:
+                return self.finish(Status.TIMEOUT, f"growth budget ({self.options.max_iterations} rounds) used up")
+            self.roadmap.grow(self.deadline, focus=np.vstack((self.start, self.goal.configs)))
+            self.rounds += 1

@@ -1,0 +1,217 @@
+"""The lazy batched PRM (planner/motion/prm.py and its helpers): paths re-checked with the
+independent checker, count budgets only (no timing)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS
+
+from planner.app.registry import run_planner
+from planner.core.arm import Arm
+from planner.core.budget import Deadline
+from planner.core.metrics import Metric, distance
+from planner.core.pathcheck import check_path
+from planner.core.problem import Goal, Problem
+from planner.core.result import PlanResult, Status
+from planner.core.world import World
+from planner.files.problem_file import load_problem
+from planner.motion.goals import GoalMode
+from planner.motion.lazy_graph import (
+    INVALID,
+    UNKNOWN,
+    VALID_FORWARD,
+    EdgeTests,
+    Layout,
+    LazyGraph,
+    LazyStats,
+    lazy_shortest,
+)
+from planner.motion.neighbours import MetricKeys, NeighbourIndex
+from planner.motion.prm import PrmOptions, plan_prm
+
+#: Small batches keep the tests quick; growth rounds (a count) bound every run.
+SMALL = {"samples": 300, "gaussian": 150, "bridge": 30, "max_time_s": math.inf, "max_iterations": 30}
+CLUTTERED = ("cluttered_motion", "cluttered_pocket_1", "cluttered_pocket_2")
+
+
+def prm(problem: Problem, seed: int, **kw) -> PlanResult:
+    return plan_prm(problem, PrmOptions(**{**SMALL, **kw}), np.random.default_rng(seed))
+
+
+def assert_solution(problem: Problem, result: PlanResult) -> None:
+    assert result.status is Status.SOLVED, result.reason
+    report = check_path(problem, result.path)
+    assert report.valid, report.problems
+    assert report.goal_reached
+    assert problem.motion.motions_valid(result.path[:-1], result.path[1:]).all()
+    assert result.cost == pytest.approx(report.cost)
+
+
+@pytest.mark.parametrize("name", CLUTTERED)
+@pytest.mark.parametrize("seed", range(3))
+def test_cluttered_paths_pass_the_checker(name: str, seed: int) -> None:
+    problem = load_problem(PROBLEMS / f"{name}.json")
+    result = prm(problem, seed)
+    assert_solution(problem, result)
+    assert np.array_equal(result.path[0], problem.start)
+    assert result.extra["roadmap_nodes"] == result.tree_size > 0
+    assert result.extra["edges_checked"] >= len(result.path) - 1  # every motion was certified
+
+
+def test_room_path_and_config_goal(room_motion: Problem) -> None:
+    result = prm(room_motion, 0, goal_mode=GoalMode.CONFIG)
+    assert_solution(room_motion, result)
+    assert np.array_equal(result.path[-1], room_motion.goal.config)  # ends at the goal state exactly
+
+
+def test_same_seed_same_roadmap_and_path(cluttered_motion: Problem) -> None:
+    a, b, c = prm(cluttered_motion, 5), prm(cluttered_motion, 5), prm(cluttered_motion, 6)
+    assert np.array_equal(a.path, b.path)
+    assert np.array_equal(a.trees[0].configs, b.trees[0].configs)
+    assert a.extra["roadmap_edges"] == b.extra["roadmap_edges"]
+    assert not np.array_equal(a.trees[0].configs, c.trees[0].configs)
+
+
+def test_growth_budget_is_a_count() -> None:
+    """Elbow up and elbow down are apart (stretched, the arm leaves the world; folded, its links
+    overlap): the goal is unreachable and the run stops after exactly its growth rounds."""
+    arm = Arm(links=(110.0, 110.0), base=(150.0, 150.0))
+    goal_q = np.array([0.3, -1.5])
+    problem = Problem(name="elbows", arm=arm, world=World((0.0, 0.0, 300.0, 300.0), ()), start=np.array([0.3, 1.5]),
+                      goal=Goal(position=arm.end_effector(goal_q), config=goal_q))
+    assert problem.validity.is_valid(np.vstack((problem.start, goal_q))).all()
+    result = prm(problem, 0, max_iterations=2, samples=100, gaussian=20, bridge=0, goal_mode=GoalMode.CONFIG)
+    assert result.status is Status.TIMEOUT
+    assert result.iterations == 2 and result.extra["growth_rounds"] == 2
+    assert "growth budget (2 rounds)" in result.reason
+    assert "budget_hit" not in result.extra
+    assert len(result.path) == 0
+
+
+def test_cancelled_deadline_stops_at_once(cluttered_motion: Problem) -> None:
+    deadline = Deadline()
+    deadline.cancel("test")
+    result = plan_prm(cluttered_motion, PrmOptions(**SMALL), np.random.default_rng(0), deadline)
+    assert result.status is Status.TIMEOUT
+    assert result.extra["budget_hit"] == "time"
+    assert "stopped: test" in result.reason
+
+
+def test_registry_row_and_cspace_metric(cluttered_motion: Problem) -> None:
+    result = run_planner(cluttered_motion, "prm", {**SMALL, "metric": "cspace"}, seed=1)
+    assert_solution(cluttered_motion, result)
+    assert result.options["metric"] == "cspace" and result.extra["metric"] == "cspace"
+    default = run_planner(cluttered_motion, "prm", SMALL, seed=1)
+    assert default.extra["metric"] == cluttered_motion.cost_metric.value
+
+
+@pytest.mark.parametrize("bad", [{"samples": -1}, {"neighbours": 0}, {"gaussian_std": 0.0}, {"max_iterations": 0},
+                                 {"ik_solutions": 0}, {"samples": 0, "gaussian": 0, "bridge": 0},
+                                 {"max_searches": 0}, {"metric": "nope"}])
+def test_bad_options_raise(bad: dict) -> None:
+    with pytest.raises(ValueError):
+        PrmOptions(**bad)
+
+
+# ---------------------------------------------------------------------- neighbours
+def _limited_arm() -> Arm:
+    return Arm(joint_limits=((-1.0, 2.5), None, None, None))
+
+
+@pytest.mark.parametrize("metric", list(Metric))
+def test_embedding_never_exceeds_the_metric(metric: Metric) -> None:
+    arm = _limited_arm()
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-math.pi, math.pi, (500, 4))
+    b = rng.uniform(-math.pi, math.pi, (500, 4))
+    a[:, 0], b[:, 0] = rng.uniform(-1.0, 2.5, 500), rng.uniform(-1.0, 2.5, 500)
+    keys = MetricKeys(arm, metric)
+    ka, kb = keys.keys(a), keys.keys(b)
+    embedded = np.linalg.norm(ka - kb, axis=1)
+    true = keys.true_distance(a, ka, b, kb)
+    assert np.allclose(true, distance(arm, a, b, metric))
+    assert (embedded <= true + 1e-9).all()
+    if metric is Metric.EE:
+        assert np.allclose(embedded, true)
+
+
+@pytest.mark.parametrize("metric", list(Metric))
+def test_nearest_matches_brute_force(metric: Metric) -> None:
+    arm = _limited_arm()
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-math.pi, math.pi, (400, 4))
+    pts[:, 0] = rng.uniform(-1.0, 2.5, 400)
+    index = NeighbourIndex(MetricKeys(arm, metric), pts)
+    k = 8
+    idx, d = index.nearest(pts, k, self_rows=np.arange(len(pts)))
+    assert idx.shape == (400, k) and (idx != np.arange(400)[:, None]).all()
+    assert (np.diff(d, axis=1) >= 0).all()
+    full = distance(arm, pts[:, None, :], pts[None, :, :], metric)
+    np.fill_diagonal(full, np.inf)
+    assert np.allclose(d, np.take_along_axis(full, idx, 1))  # distances are the true metric
+    exact = np.sort(full, axis=1)[:, :k]
+    recall = np.mean([len(set(idx[r]) & set(np.argsort(full[r])[:k])) / k for r in range(400)])
+    assert recall >= (1.0 if metric is Metric.EE else 0.9), recall
+    assert (d[:, -1] <= exact[:, -1] * 1.5).all()
+
+
+# ---------------------------------------------------------------------- lazy search
+def _line_graph() -> tuple[LazyGraph, np.ndarray]:
+    """0 - 1 - 3 (short, edge 1-3 invalid) and 0 - 2 - 3 (long)."""
+    pairs = np.array([[0, 1], [1, 3], [0, 2], [2, 3]])
+    weight = np.array([1.0, 1.0, 2.0, 2.0])
+    return LazyGraph(4, pairs, weight, np.zeros(4, dtype=np.int8)), pairs
+
+
+def test_lazy_search_checks_only_the_candidate_paths() -> None:
+    graph, pairs = _line_graph()
+    calls: list[np.ndarray] = []
+
+    def certify(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
+        calls.append(edges.copy())
+        return ~((pairs[edges] == [1, 3]).all(axis=1))
+
+    def screen(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
+        return np.ones(len(edges), dtype=bool)
+
+    stats = LazyStats()
+    path = lazy_shortest(graph, 0, np.array([3]), EdgeTests(screen=screen, certify=certify), 10, Deadline(), stats)
+    assert path.tolist() == [0, 2, 3]
+    assert stats.searches == 2 and len(calls) == 2  # one batched certification per candidate
+    assert sorted(calls[0].tolist()) == [0, 1]  # the short path's two edges, together
+    assert graph.status[1] == INVALID and graph.status[0] == VALID_FORWARD
+    assert graph.status[2] != UNKNOWN and graph.status[3] != UNKNOWN
+
+
+def test_lazy_search_screen_failure_skips_certification() -> None:
+    graph, pairs = _line_graph()
+    certified: list[int] = []
+
+    def screen(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
+        return ~((pairs[edges] == [1, 3]).all(axis=1))
+
+    def certify(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
+        certified.extend(edges.tolist())
+        return np.ones(len(edges), dtype=bool)
+
+    path = lazy_shortest(graph, 0, np.array([3]), EdgeTests(screen=screen, certify=certify), 10, Deadline(),
+                         LazyStats())
+    assert path.tolist() == [0, 2, 3]
+    assert 1 not in certified and 0 not in certified  # the screened-out path was never certified
+
+
+def test_extended_layout_equals_a_fresh_one() -> None:
+    rng = np.random.default_rng(3)
+    base = np.unique(np.sort(rng.integers(0, 40, (120, 2)), axis=1), axis=0)
+    base = base[base[:, 0] != base[:, 1]]
+    extra = np.stack((rng.integers(0, 45, 30), rng.integers(40, 45, 30)), axis=1)
+    extra = np.unique(np.sort(extra, axis=1), axis=0)
+    extra = extra[extra[:, 0] != extra[:, 1]]
+    grown = Layout.of(40, base).extended(45, len(base), extra)
+    fresh = Layout.of(45, np.vstack((base, extra)))
+    assert np.array_equal(grown.indptr, fresh.indptr)
+    assert np.array_equal(grown.indices, fresh.indices)
+    assert np.array_equal(grown.entry_edge, fresh.entry_edge)
