@@ -1,35 +1,52 @@
-"""Benchmark the inspection planners (issues 5 and 6): success, time and cost over seeds.
+"""Benchmark the inspection planners (issues 5 and 6): success, time, cost and coverage over seeds.
 
-Every run is one :func:`planner.app.pipeline.plan` call without post-processing: the path is
-re-checked with the independent checker and success is its verdict (``Outcome.success``: a
-valid path whose coverage reaches the target). ``agree`` says whether every planner status
-(solved or not) matched that verdict, ``cov agree`` whether every claimed coverage matched the
-checker's. For ``viewpoint-tour`` the time to its first path at the
-target coverage is reported beside its total time (it keeps improving for ``improve_rounds``).
+The grid is every ``--planners`` x target ``--coverage`` x seed on every problem, run by
+:func:`planner.app.experiments.run_experiments`; each run is one
+:func:`planner.app.pipeline.plan` call without post-processing, re-checked by the independent
+checker: success is its verdict (a valid path whose coverage reaches the target), cost and
+coverage are its figures, ``disagree`` counts runs whose planner status differs. The table
+(:func:`planner.app.experiments.summary_table`, baseline ``rrt-inspect`` at full coverage) adds
+for the anytime ``viewpoint-tour`` the time to its first path at the target coverage
+(``median 1st``, ``max 1st``; it keeps improving for ``improve_rounds``; other planners show
+their planning time there) and the median coverage of the runs' best paths ``--coverage-at``
+seconds into the run.
 
 Usage::
 
     python scripts/bench_inspection.py [--problems P.json ...] [--seeds 50] [--coverage 1.0 0.75 0.5]
-        [--planners rrt-inspect viewpoint-tour] [--time-limit 30] [--workers 2] [--ablation]
-        [--ablation-seeds 20] [--out results/inspection.jsonl]
+        [--planners rrt-inspect viewpoint-tour] [--time-limit 30] [--workers 2]
+        [--scheduler local:2 | tcp://HOST:8786] [--coverage-at 0.5 1 2] [--ablation]
+        [--only NAME ...] [--ablation-seeds 20] [--out DIR]
 
 ``--ablation`` also runs ``rrt-inspect`` at coverage 1.0 with each competition option switched
-from its default (dynamic goal bias, rounds, rewiring, stall reset, target heuristic).
+from its default (dynamic goal bias, rounds, rewiring, stall reset, target heuristic) over
+``--ablation-seeds`` seeds; its default setting is the main grid's (run once). ``--out DIR``
+streams the records to ``DIR/runs.jsonl`` and writes the summaries there; a second call with
+the same folder skips the runs already recorded.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import multiprocessing as mp
+import logging
 import os
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
-from planner.app.experiments import Stats
+from planner.app import experiments as ex
+from planner.app.progress import ProgressBar
+from planner.app.records import is_error
+from planner.app.runners import make_runner
+
+log = logging.getLogger("bench_inspection")
 
 REPO = Path(__file__).resolve().parents[1]
 COURSE_MAPS = REPO.parent / "shared" / "course-maps"
+DEFAULT_PROBLEMS = (REPO / "problems" / "room_inspection.json", COURSE_MAPS / "map_ip.json")
+#: The planner and target coverage of the ablation (and of the time ratios).
+ABLATION_BASE = ex.Setting("rrt-inspect", (("coverage", 1.0),))
 
 #: rrt-inspect variants of the ablation: one option changed from the defaults each.
 ABLATION: dict[str, dict[str, Any]] = {
@@ -47,81 +64,62 @@ ABLATION: dict[str, dict[str, Any]] = {
 }
 
 
-def _run(job: tuple[str, str, dict[str, Any], int]) -> dict[str, Any]:
-    from planner.app.pipeline import plan
-    from planner.files.problem_file import load_problem
-
-    problem_path, kind, options, seed = job
-    problem = load_problem(problem_path)
-    out = plan(problem, kind, options, seed, post=None)
-    res, rep = out.result, out.check
-    first = res.extra.get("first_solution_s", res.time_s if res.solved else None)
-    return {
-        "problem": problem.name, "planner": kind, "options": options, "seed": seed,
-        "success": out.success, "agrees": out.agrees, "valid": rep is not None and rep.valid,
-        "target_coverage": out.target, "coverage": None if rep is None else rep.coverage,
-        "claimed_coverage": res.coverage,
-        "coverage_agrees": rep is not None and abs(rep.coverage - res.coverage) < 1e-12,
-        "time_s": res.time_s, "first_solution_s": first, "cost": None if rep is None else rep.cost,
-        "raw_cost": res.extra.get("raw_cost"), "iterations": res.iterations,
-    }
-
-
-def summarise(rows: list[dict[str, Any]], label: str) -> str:
-    ok = [r for r in rows if r["success"]]
-    first = Stats.of([r["first_solution_s"] for r in ok])
-    return (f"{label:44s} {len(ok):3d}/{len(rows):<3d} {first.median:8.2f}"
-            f" {Stats.of([r['time_s'] for r in rows]).median:8.2f}"
-            f" {Stats.of([r['cost'] for r in ok]).median:8.0f}"
-            f" {Stats.of([r['raw_cost'] for r in ok if r['raw_cost']]).median:8.0f} {first.max:8.2f}"
-            f"  agree={all(r['agrees'] for r in rows)} cov agree={all(r['coverage_agrees'] for r in rows)}")
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--problems", nargs="+", type=Path,
-                        default=[REPO / "problems" / "room_inspection.json", COURSE_MAPS / "map_ip.json"])
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--problems", nargs="+", type=Path, default=list(DEFAULT_PROBLEMS))
     parser.add_argument("--planners", nargs="+", default=["rrt-inspect", "viewpoint-tour"])
     parser.add_argument("--coverage", nargs="+", type=float, default=[1.0, 0.75, 0.5])
-    parser.add_argument("--seeds", type=int, default=50)
-    parser.add_argument("--time-limit", type=float, default=30.0)
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--seeds", type=int, default=50, help="seeds 0..N-1 per setting (default 50)")
+    parser.add_argument("--time-limit", type=float, default=30.0, help="seconds per run (default 30)")
+    parser.add_argument("--workers", type=int, default=ex.default_workers(),
+                        help="local worker processes (default: all cores)")
+    parser.add_argument("--scheduler", help="run on Dask: local:N or a scheduler address (tcp://host:8786)")
+    parser.add_argument("--coverage-at", nargs="*", type=float, default=[0.5, 1.0, 2.0], metavar="T",
+                        help="columns: median coverage of the best path T seconds into a run")
     parser.add_argument("--ablation", action="store_true")
-    parser.add_argument("--only", nargs="*", default=None, help="ablation variants to run (default all)")
+    parser.add_argument("--only", nargs="*", choices=list(ABLATION), default=None,
+                        help="ablation variants to run (default all)")
     parser.add_argument("--ablation-seeds", type=int, default=20)
-    parser.add_argument("--out", type=Path, default=None, help="also write one JSON line per run here")
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, help="output folder: runs.jsonl (resumable) and summaries")
+    args = parser.parse_args(argv)
+    if min(args.seeds, args.ablation_seeds, args.workers) < 1 or not args.time_limit > 0:
+        parser.error("--seeds, --ablation-seeds, --workers and --time-limit must be positive")
+    return args
 
-    problems = [p for p in args.problems if p.exists()]
-    jobs: list[tuple[str, str, dict[str, Any], int]] = []
-    labels: list[str] = []
-    for p in problems:
-        for kind in args.planners:
-            for cov in args.coverage:
-                for s in range(args.seeds):
-                    jobs.append((str(p), kind, {"coverage": cov, "max_time_s": args.time_limit}, s))
-                    labels.append(f"{p.stem} {kind} coverage {cov:g}")
-        if args.ablation:
-            for name, opts in ABLATION.items():
-                if args.only is not None and name not in args.only:
-                    continue
-                for s in range(args.ablation_seeds):
-                    jobs.append((str(p), "rrt-inspect", {"coverage": 1.0, "max_time_s": args.time_limit, **opts}, s))
-                    labels.append(f"{p.stem} rrt-inspect [{name}]")
-    os.environ["OMP_NUM_THREADS"] = "1"
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        rows = pool.map(_run, jobs, chunksize=1)
+
+def grid_specs(args: argparse.Namespace, problems: list[Path]) -> list[ex.RunSpec]:
+    """The main grid, then the ablation's runs that the main grid does not already hold."""
+    budget = {"max_time_s": args.time_limit}
+    main = ex.make_specs(problems, ex.make_grid(args.planners, {"coverage": args.coverage}),
+                         range(args.seeds), budget)
+    if not args.ablation:
+        return main
+    variants = [ex.Setting(ABLATION_BASE.planner, ABLATION_BASE.options + tuple(opts.items()))
+                for name, opts in ABLATION.items() if args.only is None or name in args.only]
+    return ex.combine_specs(main, ex.make_specs(problems, variants, range(args.ablation_seeds), budget))
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    args = parse_args(argv)
+    problems = [p for p in args.problems if p.is_file()]
+    for missing in sorted(set(args.problems) - set(problems)):
+        log.warning("skipping missing problem file %s", missing)
+    specs = grid_specs(args, problems)
+    load0, t0 = os.getloadavg()[0], time.perf_counter()
+    with make_runner(args.scheduler, min(args.workers, len(specs))) as runner, \
+            ProgressBar("bench_inspection") as bar:
+        where = runner.description
+        records = ex.run_experiments(specs, runner=runner, out_dir=args.out, progress=bar)
     if args.out is not None:
-        from planner.files.atomic import write_text_atomic
-
-        write_text_atomic(args.out, "".join(json.dumps(r) + "\n" for r in rows))
-    print(f"{'setting':44s} {'success':>7s} {'first s':>8s} {'total s':>8s} {'cost':>8s} {'raw':>8s} {'max 1st':>8s}")
-    order: dict[str, list[dict[str, Any]]] = {}
-    for label, row in zip(labels, rows):
-        order.setdefault(label, []).append(row)
-    for label, group in order.items():
-        print(summarise(group, label))
+        ex.write_outputs(args.out, records, plots=False, write_runs=False, baseline=ABLATION_BASE.label)
+    print(f"{args.seeds} seeds, time limit {args.time_limit:g} s, on {where}, "
+          f"{time.perf_counter() - t0:.0f} s in all; load average {load0:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
+    summaries = ex.summarise(records, coverage_at=args.coverage_at)
+    print(ex.summary_table(summaries, baseline=ABLATION_BASE.label), end="")
+    return 1 if any(is_error(r) or not r["agrees"] for r in records) else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

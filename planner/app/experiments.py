@@ -37,7 +37,7 @@ import math
 import re
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -346,6 +346,27 @@ def make_specs(problem_files: Sequence[str | Path], settings: Sequence[Setting],
             for i, (p, s, seed) in enumerate(combos)]
 
 
+def combine_specs(*grids: Sequence[RunSpec]) -> list[RunSpec]:
+    """Several grids' specs as one grid: duplicate runs dropped, indices renumbered.
+
+    A run (problem, setting, seed) that two grids share is kept once, where it first appears
+    (e.g. the default setting of an ablation that the main grid already runs).
+
+    Raises
+    ------
+    ValueError
+        Two specs of one run key differ in budget, post-processing or problem content.
+    """
+    out: dict[rec.RunKey, RunSpec] = {}
+    for spec in itertools.chain(*grids):
+        found = out.get(spec.key)
+        if found is None:
+            out[spec.key] = replace(spec, index=len(out))
+        elif (found.budget, found.post, found.problem_digest) != (spec.budget, spec.post, spec.problem_digest):
+            raise ValueError(f"run {spec.key} appears twice with another budget, post or problem")
+    return list(out.values())
+
+
 @dataclass(frozen=True)
 class GridProgress:
     """Where a grid stands, for a progress line.
@@ -600,6 +621,16 @@ class Summary:
         values for records made without it.
     cost
         Cost of the successful runs in the problem's metric, from the checker.
+    first
+        Time to the first path at the target of the successful runs (seconds): the planner's
+        ``first_solution_s`` where it records one (an anytime planner that then keeps
+        improving), else its planning time.
+    anytime
+        Whether some run recorded a ``first_solution_s``.
+    coverage_at
+        ``(t, median coverage)`` pairs: the median over finished runs of the coverage of each
+        run's best path ``t`` seconds into the run (:func:`progress_values`); empty unless
+        :func:`summarise` was asked for times.
     disagreements
         Runs whose planner status (solved or not) differs from the checker's verdict.
     errors
@@ -619,6 +650,9 @@ class Summary:
     options: dict[str, Any] = field(default_factory=dict)
     errors: int = 0
     cpu: Stats = field(default_factory=lambda: Stats.of([]))
+    first: Stats = field(default_factory=lambda: Stats.of([]))
+    anytime: bool = False
+    coverage_at: tuple[tuple[float, float], ...] = ()
 
     @property
     def success_rate(self) -> float:
@@ -642,6 +676,9 @@ class Summary:
             f"disagreements  {self.disagreements}  (planner's status vs the checker)",
             f"errors         {self.errors}  (runs that could not finish; see 'reason' in {RUNS_FILE})",
         ]
+        if self.anytime:
+            lines.insert(7, f"first path [s] {self.first.text(3)}  (successful runs, to the first path at the target)")
+        lines += [f"coverage@{t:g}s  median {c:.3f}  (best path {t:g} s into the run)" for t, c in self.coverage_at]
         return "\n".join(lines) + "\n"
 
 
@@ -660,12 +697,26 @@ def group(records: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], list[Ma
     return out
 
 
-def summarise(records: Sequence[Mapping[str, Any]]) -> list[Summary]:
-    """One :class:`Summary` per problem x setting, in the records' order."""
+def summarise(records: Sequence[Mapping[str, Any]], coverage_at: Sequence[float] = ()) -> list[Summary]:
+    """One :class:`Summary` per problem x setting, in the records' order.
+
+    Parameters
+    ----------
+    records
+        Run records (:func:`run_one`).
+    coverage_at
+        Times into a run (seconds) at which to take the median coverage of the runs' best
+        paths (:attr:`Summary.coverage_at`; the anytime figure of inspection planners).
+    """
     out = []
+    times = np.asarray(coverage_at, dtype=float)
     for (prob, setting), runs in group(records).items():
         ok = [r for r in runs if r["success"]]
         finished = [r for r in runs if not rec.is_error(r)]
+        at: tuple[tuple[float, float], ...] = ()
+        if len(times) and finished:
+            cov = np.median(progress_values(finished, times)[0], axis=0)
+            at = tuple(zip(times.tolist(), cov.tolist()))
         out.append(Summary(
             problem=prob,
             problem_file=str(runs[0]["problem_file"]),
@@ -680,36 +731,68 @@ def summarise(records: Sequence[Mapping[str, Any]]) -> list[Summary]:
             options=dict(runs[0]["options"]),
             errors=len(runs) - len(finished),
             cpu=Stats.of([r.get("cpu_s") for r in finished]),
+            first=Stats.of([_first_solution(r) for r in ok]),
+            anytime=any(r.get("first_solution_s") is not None for r in runs),
+            coverage_at=at,
         ))
     return out
+
+
+def _first_solution(record: Mapping[str, Any]) -> float:
+    """A successful run's time to its first path at the target (seconds)."""
+    first = record.get("first_solution_s")
+    return float(record["time_s"] if first is None else first)
 
 
 def summary_table(summaries: Sequence[Summary], baseline: str | None = None) -> str:
     """All summaries as one fixed-width table.
 
-    Columns: success, median/mean time, median CPU time, median/mean cost, errors; with a
-    ``baseline`` setting label also ``t/<baseline>``: a setting's median time (all runs) over
-    the baseline's on the same problem, measured in the same grid.
+    Columns: success; median, mean and max time (all finished runs, seconds); median CPU time;
+    with a ``baseline`` setting label ``t/<baseline>``: a setting's median time over the
+    baseline's on the same problem, measured in the same grid; median and mean cost (successful
+    runs); when some run records its time to a first solution (anytime planners), the median
+    and max of that time (successful runs; the planning time of runs without one); the median
+    coverage at each time of :attr:`Summary.coverage_at` (``cov@Ts``); disagreements between
+    planner and checker; errors.
     """
-    head = ["problem", "setting", "success", "median t [s]", "mean t [s]", "median cpu [s]",
-            "median cost", "mean cost", "errors"]
-    base = {s.problem: s.time.median for s in summaries if s.setting == baseline}
-    if baseline is not None:
-        head.insert(6, f"t/{baseline}")
-    rows = [tuple(head)]
-    for s in summaries:
-        row = [s.problem, s.setting, f"{s.successes}/{s.runs}", _num(s.time.median, 3),
-               _num(s.time.mean, 3), _num(s.cpu.median, 3), _num(s.cost.median, 1),
-               _num(s.cost.mean, 1), str(s.errors)]
-        if baseline is not None:
-            ref = base.get(s.problem, math.nan)
-            row.insert(6, _num(s.time.median / ref if ref > 0 else math.nan, 2))
-        rows.append(tuple(row))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    columns = _table_columns(summaries, baseline)
+    rows = [tuple(name for name, _ in columns)]
+    rows += [tuple(cell(s) for _, cell in columns) for s in summaries]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]
     lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
              for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines) + "\n"
+
+
+Column = tuple[str, Callable[[Summary], str]]
+
+
+def _table_columns(summaries: Sequence[Summary], baseline: str | None) -> list[Column]:
+    """``(heading, cell of a summary)`` of every column of :func:`summary_table`."""
+    columns: list[Column] = [
+        ("problem", lambda s: s.problem), ("setting", lambda s: s.setting),
+        ("success", lambda s: f"{s.successes}/{s.runs}"),
+        ("median t [s]", lambda s: _num(s.time.median, 3)), ("mean t [s]", lambda s: _num(s.time.mean, 3)),
+        ("max t [s]", lambda s: _num(s.time.max, 3)), ("median cpu [s]", lambda s: _num(s.cpu.median, 3)),
+    ]
+    if baseline is not None:
+        base = {s.problem: s.time.median for s in summaries if s.setting == baseline}
+
+        def ratio(s: Summary) -> str:
+            ref = base.get(s.problem, math.nan)
+            return _num(s.time.median / ref if ref > 0 else math.nan, 2)
+
+        columns.append((f"t/{baseline}", ratio))
+    columns += [("median cost", lambda s: _num(s.cost.median, 1)), ("mean cost", lambda s: _num(s.cost.mean, 1))]
+    if any(s.anytime for s in summaries):
+        columns += [("median 1st [s]", lambda s: _num(s.first.median, 3)),
+                    ("max 1st [s]", lambda s: _num(s.first.max, 3))]
+    times = dict.fromkeys(t for s in summaries for t, _ in s.coverage_at)
+    for t in times:
+        columns.append((f"cov@{t:g}s", lambda s, t=t: _num(dict(s.coverage_at).get(t, math.nan), 2)))
+    columns += [("disagree", lambda s: str(s.disagreements)), ("errors", lambda s: str(s.errors))]
+    return columns
 
 
 def _num(value: float, digits: int) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -274,14 +275,63 @@ def test_progress_curves_from_known_logs() -> None:
     assert np.isnan(kmed[0]) and kmed[1] == 75.0 and kmed[3] == 60.0  # runs without a path are left out
 
 
+def _table(text: str) -> list[dict[str, str]]:
+    """The rows of a :func:`ex.summary_table` by column heading (cells are 2+ spaces apart)."""
+    lines = text.splitlines()
+    head = re.split(r"\s{2,}", lines[0].strip())
+    rows = [re.split(r"\s{2,}", line.strip()) for line in lines[2:]]
+    assert all(len(r) == len(head) for r in rows)
+    return [dict(zip(head, r)) for r in rows]
+
+
+def _record(setting: str, seed: int, time_s: float, **extra: Any) -> dict[str, Any]:
+    return {"problem": "p", "problem_file": "p.json", "setting": setting, "seed": seed, "options": {},
+            "time_s": time_s, "success": True, "cost": 1.0, "agrees": True, "cpu_s": time_s / 2, **extra}
+
+
 def test_summary_table_ratio_to_a_baseline() -> None:
-    runs = [{"problem": "p", "problem_file": "p.json", "setting": s, "seed": k, "options": {},
-             "time_s": t, "success": True, "cost": 1.0, "agrees": True, "cpu_s": t / 2}
-            for s, ts in (("a", [1.0, 2.0, 3.0]), ("b", [4.0, 4.0, 4.0])) for k, t in enumerate(ts)]
-    table = ex.summary_table(ex.summarise(runs), baseline="a").splitlines()
-    assert "t/a" in table[0] and "median cpu [s]" in table[0]
-    assert table[2].split()[6] == "1.00" and table[3].split()[6] == "2.00"
-    assert table[3].split()[5] == "2.000"  # median CPU time
+    runs = [_record(s, k, t) for s, ts in (("a", [1.0, 2.0, 3.0]), ("b", [4.0, 4.0, 5.0]))
+            for k, t in enumerate(ts)]
+    runs[1]["agrees"] = False
+    a, b = _table(ex.summary_table(ex.summarise(runs), baseline="a"))
+    assert (a["t/a"], b["t/a"]) == ("1.00", "2.00")
+    assert (a["median cpu [s]"], b["median cpu [s]"]) == ("1.000", "2.000")
+    assert (a["max t [s]"], b["max t [s]"]) == ("3.000", "5.000")
+    assert (a["disagree"], b["disagree"]) == ("1", "0")
+    assert "median 1st [s]" not in a  # no run records a first solution: no such column
+    assert "t/a" not in _table(ex.summary_table(ex.summarise(runs)))[0]
+
+
+def test_summary_table_first_solution_and_coverage_at_times() -> None:
+    logs = ([[0.5, 0.4, 90.0], [1.5, 1.0, 80.0]], [[1.0, 0.6, 70.0]], [[2.5, 1.0, 60.0]])
+    tour = [_record("tour", k, 3.0, first_solution_s=first, progress=log_)
+            for k, (first, log_) in enumerate(zip([1.5, 1.0, 2.5], logs))]
+    rrt = [_record("rrt", k, t, coverage=1.0) for k, t in enumerate([0.8, 1.2, 2.0])]
+    rrt[2]["success"] = False
+    summaries = ex.summarise(tour + rrt, coverage_at=[1.0, 2.0])
+    t, r = _table(ex.summary_table(summaries))
+    assert (t["median 1st [s]"], t["max 1st [s]"]) == ("1.500", "2.500")
+    assert (r["median 1st [s]"], r["max 1st [s]"]) == ("1.000", "1.200")  # planning time of the solved runs
+    # coverage of the best path so far: tour (0.4, 0.6, 0) at 1 s, (1, 0.6, 0) at 2 s; rrt final
+    # coverage from its planning time on: (1, 0, 0) at 1 s, (1, 1, 1) at 2 s
+    assert (t["cov@1s"], t["cov@2s"], r["cov@1s"], r["cov@2s"]) == ("0.40", "0.60", "0.00", "1.00")
+    assert summaries[0].coverage_at == ((1.0, 0.4), (2.0, 0.6))
+    assert "first path [s]" in summaries[0].text() and "coverage@2s  median 0.600" in summaries[0].text()
+
+
+def test_combine_specs_drops_shared_runs_and_renumbers(open_files: tuple[str, str]) -> None:
+    motion_file, _ = open_files
+    base, other = ex.Setting("fake"), ex.Setting("fake", (("goal_bias", 0.2),))
+    main = ex.make_specs([motion_file], [base], range(3), {"max_iterations": 5})
+    ablation = ex.make_specs([motion_file], [base, other], range(2), {"max_iterations": 5})
+    specs = ex.combine_specs(main, ablation)
+    assert [(s.setting.label, s.seed) for s in specs] == [
+        ("fake", 0), ("fake", 1), ("fake", 2), ("fake,goal_bias=0.2", 0), ("fake,goal_bias=0.2", 1)]
+    assert [s.index for s in specs] == list(range(5))
+    records = ex.run_experiments(specs, workers=1, planner_fn=fake_planner)
+    assert [r["index"] for r in records] == list(range(5))
+    with pytest.raises(ValueError, match="another budget"):
+        ex.combine_specs(main, ex.make_specs([motion_file], [base], [0], {"max_iterations": 6}))
 
 
 # ---------------------------------------------------------------------- the CLI
