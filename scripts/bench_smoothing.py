@@ -13,6 +13,12 @@ Run from the repository root::
 
     python scripts/bench_smoothing.py                # 20 paths per problem, all methods
     python scripts/bench_smoothing.py --paths 5 --methods shortcut all
+    python scripts/bench_smoothing.py --commands 20     # wall time of whole `planner plan` commands
+
+``--commands K`` times the command line itself (interpreter start included): ``python -m planner
+plan PROBLEM --seed s`` for seeds ``0..K-1`` in fresh processes, one after the other, on
+``problems/room_motion.json`` (K seeds) and the README quick start ``problems/room_inspection.json``
+(K/2 seeds); it prints the median wall time, the median smoothing time and the median cost.
 
 Times are wall-clock and CPU seconds per path (the machine may be shared: CPU time is the fairer
 figure). Prints one table per part; ``--jsonl FILE`` also writes one JSON line per run.
@@ -24,7 +30,9 @@ import argparse
 import dataclasses
 import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -173,6 +181,37 @@ def table(rows: list[dict], methods: list[SmoothMethod], inspection: bool) -> st
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------------- whole commands
+def command_runs(problem: Path, seeds: range) -> list[dict]:
+    """Wall time (interpreter start included), smoothing time and cost of ``planner plan problem
+    --seed s`` for every seed, each in a fresh process."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "path.json"
+        for seed in seeds:
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "planner", "plan", str(problem), "--seed", str(seed),
+                            "-o", str(out)], check=True, capture_output=True, cwd=ROOT)
+            wall = time.perf_counter() - t0
+            data = json.loads(out.read_text())
+            rows.append({"problem": problem.stem, "seed": seed, "wall_s": wall,
+                         "smooth_s": data.get("smooth_time_s", 0.0), "cost": data["cost"],
+                         "metric": data.get("cost_metric", "joints")})
+    return rows
+
+
+def command_table(rows: list[dict]) -> str:
+    """Medians per problem of :func:`command_runs` rows."""
+    head = f"{'problem':<18} {'runs':>4} {'med wall':>8} {'max wall':>8} {'med smooth':>10} {'med cost':>9} metric"
+    lines = [head, "-" * len(head)]
+    for name in dict.fromkeys(r["problem"] for r in rows):
+        rs = [r for r in rows if r["problem"] == name]
+        lines.append(f"{name:<18} {len(rs):>4} {np.median([r['wall_s'] for r in rs]):>8.2f} "
+                     f"{max(r['wall_s'] for r in rs):>8.2f} {np.median([r['smooth_s'] for r in rs]):>10.2f} "
+                     f"{np.median([r['cost'] for r in rs]):>9.1f} {rs[0]['metric']}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--motion", nargs="*", type=Path, default=DEFAULT_MOTION, help="motion problems")
@@ -189,7 +228,14 @@ def main(argv: list[str] | None = None) -> int:
                     "e.g. rrt-inspect (default tour)")
     ap.add_argument("--plan-time", type=float, default=30.0, help="planning budget per input path, s")
     ap.add_argument("--jsonl", type=Path, help="also write one JSON line per run here")
+    ap.add_argument("--commands", type=int, metavar="K",
+                    help="only time whole `planner plan` commands: K seeds of room_motion, K/2 of room_inspection")
     args = ap.parse_args(argv)
+    if args.commands:
+        rows = command_runs(ROOT / "problems" / "room_motion.json", range(args.commands))
+        rows += command_runs(ROOT / "problems" / "room_inspection.json", range(max(args.commands // 2, 1)))
+        print(command_table(rows))
+        return 0
 
     parts = [(p, False) for p in args.motion] + [(p, True) for p in args.inspection]
     rows_by_part: dict[bool, list[dict]] = {False: [], True: []}

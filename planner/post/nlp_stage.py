@@ -4,23 +4,25 @@ The path is resampled to the NLP's waypoint count, keeping exactly the waypoints
 seeing the inspection points (a greedy set cover of the points the input saw). Every solution is
 judged by the run's :class:`planner.post.acceptance.AcceptanceRule`; a rejected one is solved
 again with the obstacle margin grown, from the solution when its waypoints are valid, else from
-the resampled path.
+the resampled path; when IPOPT found no feasible point, not at all.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.budget import Deadline
 from planner.core.problem import Problem
 from planner.post.acceptance import AcceptanceRule, Verdict
 from planner.post.path_nlp import NlpOptions, NlpSolution, path_nlp, resample, unwrap
 
 #: Factor by which each repair solve grows the obstacle margin (dimensionless).
 REPAIR_MARGIN_GROWTH = 2.0
+#: IPOPT statuses after which no repair is tried.
+INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed"})
 
 
 @dataclass(frozen=True)
@@ -57,11 +59,14 @@ class NlpStageResult:
         The acceptance rule's verdict on ``path`` (``None`` without a path).
     detail
         One line on the waypoint count, the build and every solve.
+    budget_hit
+        Whether a time cap or the deadline stopped a solve or kept a repair from starting.
     """
 
     path: np.ndarray | None
     verdict: Verdict | None
     detail: str
+    budget_hit: bool = False
 
 
 def keeper_views(problem: Problem, path: np.ndarray, required: np.ndarray) -> dict[int, list[int]]:
@@ -115,9 +120,9 @@ def pose(problem: Problem, path: np.ndarray, required: np.ndarray, options: NlpO
 
 
 def run_nlp_stage(rule: AcceptanceRule, path: np.ndarray, options: NlpOptions,
-                  deadline: float) -> NlpStageResult:
-    """Pose, solve, judge; on rejection re-solve with a grown margin until the repairs or the
-    time run out.
+                  deadline: Deadline | None = None) -> NlpStageResult:
+    """Pose, solve, judge; on rejection re-solve with a grown margin until the repair attempts
+    (a count) are used up or the deadline expires.
 
     Parameters
     ----------
@@ -128,26 +133,66 @@ def run_nlp_stage(rule: AcceptanceRule, path: np.ndarray, options: NlpOptions,
     options
         NLP options, including the number of repair solves.
     deadline
-        ``time.perf_counter()`` value (seconds) after which no repair solve starts.
+        Every solve stops at it (IPOPT's iteration callback) and no repair starts after it;
+        ``None``: only the options' per-solve cap.
     """
     problem = rule.problem
-    posed = pose(problem, path, rule.required_mask, options)
-    nlp, built = path_nlp(problem, posed.n_waypoints, posed.keepers, options)
-    notes = [f"N={posed.n_waypoints}" + (f", {len(posed.keepers)} kept views" if posed.keepers else "")]
-    if built:
-        notes.append(f"built in {nlp.build_time_s:.2f} s")
-    margin, guess = options.margin, posed.initial
+    deadline = deadline if deadline is not None else Deadline()
+    run = _NlpRun(rule, path, options, deadline)
     for attempt in range(options.repair_attempts + 1):
-        sol = nlp.solve(guess, margin)
-        verdict = rule.judge(sol.path)
-        notes.append(_solve_note(attempt, sol, verdict))
-        if verdict.ok:
-            return NlpStageResult(sol.path, verdict, "; ".join(notes))
-        if time.perf_counter() >= deadline:
+        sol, verdict = run.attempt(attempt)
+        if verdict.ok and verdict.report.cost <= run.input_cost:
+            return NlpStageResult(sol.path, verdict, "; ".join(run.notes), run.hit)
+        if attempt == options.repair_attempts:
             break
-        margin *= REPAIR_MARGIN_GROWTH
-        guess = sol.path if bool(problem.validity.is_valid(sol.path).all()) else posed.initial
-    return NlpStageResult(None, None, "; ".join(notes))
+        if deadline.expired():
+            run.hit = True
+            break
+        if not run.repair(sol, problem):
+            break
+    return NlpStageResult(None, None, "; ".join(run.notes), run.hit)
+
+
+class _NlpRun:
+    """The solves of one :func:`run_nlp_stage`: the posed path, the NLP, the repair state."""
+
+    def __init__(self, rule: AcceptanceRule, path: np.ndarray, options: NlpOptions,
+                 deadline: Deadline) -> None:
+        self.rule, self.path, self.deadline = rule, path, deadline
+        self.options, self.margin, self.hit = options, options.margin, False
+        self.notes: list[str] = []
+        #: The input's cost (the problem's metric): a longer solution is no use.
+        self.input_cost = rule.problem.path_cost(path)
+        self.pose(options)
+
+    def pose(self, options: NlpOptions) -> None:
+        """Resample the input for ``options`` and get (or build) its NLP."""
+        problem = self.rule.problem
+        self.options = options
+        self.posed = pose(problem, self.path, self.rule.required_mask, options)
+        self.nlp, built = path_nlp(problem, self.posed.n_waypoints, self.posed.keepers, options)
+        kept = f", {len(self.posed.keepers)} kept views" if self.posed.keepers else ""
+        self.notes.append(f"N={self.posed.n_waypoints}{kept}"
+                          + (f", built in {self.nlp.build_time_s:.2f} s" if built else ""))
+        self.guess = self.posed.initial
+
+    def attempt(self, attempt: int) -> tuple[NlpSolution, Verdict]:
+        """One solve from the current guess and margin, judged."""
+        sol = self.nlp.solve(self.guess, self.margin, deadline=self.deadline, problem=self.rule.problem)
+        self.hit = self.hit or sol.stopped
+        verdict = self.rule.judge(sol.path)
+        self.notes.append(_solve_note(attempt, sol, verdict))
+        return sol, verdict
+
+    def repair(self, sol: NlpSolution, problem: Problem) -> bool:
+        """Prepare the next solve: the margin grown, from the solution when its waypoints are
+        valid. Returns ``False`` when IPOPT found no feasible point: a larger margin cannot help
+        (a finer resampling does not either: the infeasibility lies in the kept views)."""
+        if not sol.success and not sol.stopped and sol.status in INFEASIBLE_STATUSES:
+            return False
+        self.margin *= REPAIR_MARGIN_GROWTH
+        self.guess = sol.path if bool(problem.validity.is_valid(sol.path).all()) else self.posed.initial
+        return True
 
 
 def _solve_note(attempt: int, sol: NlpSolution, verdict: Verdict) -> str:

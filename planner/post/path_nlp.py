@@ -2,16 +2,18 @@
 
 The waypoints ``Q`` (``N x n``, radians) are the decision variables:
 
-* objective: the ``joints`` length of the waypoint chain, smoothed
-  (``sqrt(|dP|^2 + eps^2)`` per joint and step), plus a small weight on its energy
-  (squared steps, which spaces the waypoints evenly);
+* objective: the length of the waypoint chain in the cost metric (``joints``: joint positions;
+  ``ee``: the end effector; ``cspace``: joint-space steps), each norm smoothed as
+  ``sqrt(d^2 + eps^2)``, plus a small weight on its energy (squared steps, which spaces the
+  waypoints evenly);
 * the start is fixed; a goal problem keeps the end effector of the last waypoint within the goal
   tolerance (less a margin);
 * every step moves each joint by at most ``h`` radians, joints ``1..n-1`` stay in
   ``(-pi, pi)`` (a relative joint passing ``+-pi`` folds two links), limited joints within limits;
 * obstacles: for every step, every link and every convex obstacle piece it can reach, a
-  separating line between the piece and the four end points of the link at both waypoints (their
-  convex hull holds the swept link up to an arc error that the margin and ``h`` bound);
+  separating line between the piece and the four end points of the link at both waypoints, with
+  the margin grown by a bound on how far the swept link strays from their hull (see
+  :func:`_sagittas`), so the whole motion clears the piece, not just its ends;
 * every waypoint keeps its joints inside the world bounds and its non-adjacent links apart;
 * *keepers* — waypoints assigned inspection points — keep seeing them: the point stays in range
   and inside the field of view, each with a relative margin (or at least as well inside as the
@@ -19,10 +21,13 @@ The waypoints ``Q`` (``N x n``, radians) are the decision variables:
   visibility and reject views the path already has), the camera keeps a standoff from the point,
   and the sight segment stays clear of every piece within camera range of the point.
 
-The NLP is posed in units of the arm's reach (:func:`planner.core.symbolic.scaled_geometry`). The
-per-step and per-waypoint blocks are single SX functions mapped over the path
-(``Function.map``); a built solver is cached per problem and structure (waypoint count and
-keepers) and re-solved with new bounds and parameters.
+The NLP is posed in units of the arm's reach (:func:`planner.core.symbolic.scaled_geometry`).
+Build once, solve many: the per-step, per-waypoint, step-cost and keeper blocks are SX functions
+built once per arm, world, metric and margins (:class:`_Blocks`) and mapped over the path
+(``Function.map``; keepers grouped by the obstacle pieces near their points, the points'
+positions being parameters); a solver is cached per structure (:func:`cache_key`: waypoint
+count, keepers, metric, options) and re-solved with new bounds and parameters (start, goal,
+margins, view limits). A solve stops at its deadline through IPOPT's iteration callback.
 """
 
 from __future__ import annotations
@@ -39,7 +44,8 @@ import casadi as ca
 import numpy as np
 
 from planner.core.arm import wrap_angle
-from planner.core.metrics import joint_delta, normalise
+from planner.core.budget import Deadline
+from planner.core.metrics import Metric, joint_delta, normalise
 from planner.core.problem import Problem
 from planner.core.symbolic import (
     ConvexPiece,
@@ -61,6 +67,9 @@ FOLD_GUARD = 1e-3
 #: The first step, which leaves the fixed start, keeps at most this share of the start's
 #: clearance as its obstacle margin (fraction).
 START_CLEARANCE_SHARE = 0.5
+#: A step's margin leaves at least this share of the initial guess's slack in its rows
+#: (fraction), so the guess is strictly feasible.
+GUESS_SLACK_SHARE = 0.1
 #: A sight line keeps at most this share of its fixed target's distance to a piece as the
 #: target's margin (fraction).
 TARGET_CLEARANCE_SHARE = 0.5
@@ -113,12 +122,14 @@ class NlpOptions:
         IPOPT wall-clock limit per solve (seconds).
     ipopt_options
         Further IPOPT options as ``(name, value)`` pairs (without the ``ipopt.`` prefix).
+    expand
+        Evaluate the NLP as one SX graph (CasADi's ``expand``): a slower build, faster solves.
     """
 
-    step: float = 0.1
-    min_waypoints: int = 32
-    max_waypoints: int = 64
-    waypoint_buckets: tuple[int, ...] = (16, 24, 32, 40, 48, 64, 80, 96)
+    step: float = 0.25
+    min_waypoints: int = 16
+    max_waypoints: int = 48
+    waypoint_buckets: tuple[int, ...] = (16, 24, 32, 48, 64, 96)
     margin: float = 1.5
     self_margin: float = 0.5
     goal_margin: float = 0.25
@@ -133,6 +144,7 @@ class NlpOptions:
     tol: float = 1e-4
     acceptable_tol: float = 1e-3
     max_time_s: float = 10.0
+    expand: bool = False
 
     def __post_init__(self) -> None:
         for name in ("step", "margin", "max_time_s", "tol", "acceptable_tol", "length_eps", "mu_init"):
@@ -181,6 +193,8 @@ class NlpSolution:
         IPOPT iterations.
     solve_time_s
         Solve time (seconds).
+    stopped
+        A time cap (the options' ``max_time_s``) or the solve's deadline stopped IPOPT.
     """
 
     path: np.ndarray
@@ -188,9 +202,45 @@ class NlpSolution:
     status: str
     iterations: int
     solve_time_s: float
+    stopped: bool = False
 
 
-# ---------------------------------------------------------------------- building
+# ---------------------------------------------------------------------- stopping
+#: IPOPT return statuses that mean a time cap or the deadline stopped the solve.
+TIME_STATUSES = frozenset({"User_Requested_Stop", "Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
+
+
+class _StopCallback(ca.Callback):
+    """IPOPT's iteration callback: asks for a stop once the current solve's deadline expires
+    (so a cancelled deadline stops a solve within one iteration)."""
+
+    def __init__(self, name: str, nx: int, ng: int, n_p: int) -> None:
+        ca.Callback.__init__(self)
+        self._sizes = {"f": 1, "x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p}
+        #: The deadline of the solve running now (``None``: never stop).
+        self.deadline: Deadline | None = None
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)])
+
+    def eval(self, arg: Any) -> list[int]:
+        return [int(self.deadline is not None and self.deadline.expired())]
+
+
+# ---------------------------------------------------------------------- blocks
 class _Rows:
     """The NLP's constraint rows ``lbg <= g <= ubg``, added block by block."""
 
@@ -221,133 +271,39 @@ class _Rows:
         return np.concatenate(self._lbg), np.concatenate(self._ubg)
 
 
-class PathNlp:
-    """The smoothing NLP for one problem, waypoint count and keeper layout; solve many times.
+@dataclass(frozen=True)
+class _KeeperBlock:
+    """One keeper as SX functions, for the obstacle pieces near its point.
 
-    Parameters
-    ----------
-    problem
-        Supplies the arm, the world, the goal and the inspection points.
-    n_waypoints
-        ``N``.
-    keepers
-        ``(waypoint index, inspection point index)`` pairs: that waypoint must keep seeing that
-        point. Indices refer to the resampled path.
-    options
-        Margins and solver settings.
+    ``g(q, target, limits, margin, target_margins, aux)``: rows ``>= 0`` (view, range, standoff,
+    sight lines); ``init(q, target, margin, target_margins)``: the sight lines' initial auxiliary
+    values; ``n_aux`` auxiliary variables.
     """
 
-    def __init__(self, problem: Problem, n_waypoints: int,
-                 keepers: tuple[tuple[int, int], ...] = (),
-                 options: NlpOptions | None = None) -> None:
-        t0 = time.perf_counter()
-        self.problem = problem
-        self.options = options if options is not None else NlpOptions()
-        self.n_waypoints = n_waypoints
-        self.keepers = keepers
-        self.n_joints = problem.arm.n_joints
-        self.has_goal = problem.goal is not None
-        self.scale = problem.arm.reach
-        self._arm_s, self._world_s = scaled_geometry(problem.arm, problem.world, self.scale)
-        self.pieces = convex_pieces(self._world_s)
-        self._build()
-        self._q_lo, self._q_hi = self._joint_bounds()
-        #: Time spent building (seconds).
-        self.build_time_s = time.perf_counter() - t0
-        log.debug("path NLP N=%d, %d keepers: %d variables, %d constraints, built in %.2f s",
-                  n_waypoints, len(keepers), self._nx, len(self._lbg), self.build_time_s)
+    g: ca.Function
+    init: ca.Function
+    n_aux: int
 
-    def _build(self) -> None:
-        """Declare the variables and parameters, add every constraint family, build the solver.
 
-        Sets the solver, the constraint bounds and row blocks, the sizes of the variable blocks
-        and the functions that initialise the auxiliary variables.
-        """
-        n, N = self.n_joints, self.n_waypoints
-        Q = ca.MX.sym("Q", n, N)
-        self._layout = ParamLayout(ca.MX)
-        margin = self._layout.add("margin")                      # obstacle margin (NLP units)
-        pair_margin = self._layout.add("pair_margin", 1, N - 1)  # per step: the first may be tighter
-        goal = self._layout.add("goal", 2)                       # goal position (NLP units)
-        view_limits = self._layout.add("view_limits", 2, len(self.keepers))  # per keeper: range, angle
-        rows = _Rows()
-        xs = [ca.vec(Q), ca.vec(self._add_step_rows(rows, Q, pair_margin)),
-              ca.vec(self._add_waypoint_rows(rows, Q, margin))]
-        self._goal_row = self._add_goal_row(rows, Q, goal)
-        sight_aux = self._add_keeper_rows(rows, Q, view_limits, margin)
-        if sight_aux:
-            xs.append(ca.vertcat(*sight_aux))
-        objective = self._objective(Q)
-        x = ca.vertcat(*xs)
-        self._nx = x.numel()
-        self._n_q = n * N
-        self._solver = ca.nlpsol("path_smoothing", "ipopt",
-                                 {"x": x, "p": self._layout.vector(), "f": objective, "g": rows.g()},
-                                 self._solver_options())
-        self._lbg, self._ubg = rows.bounds()
+class _Blocks:
+    """The symbolic pieces of the smoothing NLP that depend only on the arm, the world, the
+    metric and the margins: per step, per waypoint, the step cost, and keepers by the pieces near
+    their point. Built once (SX functions) and shared by every :class:`PathNlp` of that geometry,
+    whatever its waypoint count and keepers (:func:`_blocks`)."""
 
-    def _add_step_rows(self, rows: _Rows, Q: ca.MX, pair_margin: ca.MX) -> ca.MX:
-        """Per step: separating lines between the swept links and the obstacle pieces (margin
-        per step), and the step bound (scaled per solve). Returns the steps' auxiliary variables."""
-        N = self.n_waypoints
-        step_f, self._step_init, n_aux = self._step_block()
-        A_step = ca.MX.sym("A_step", n_aux, N - 1)
-        if n_aux:
-            rows.add(step_f.map(N - 1)(Q[:, :-1], Q[:, 1:], A_step, pair_margin), 0.0, math.inf,
-                     "step clearance")
-        self._step_rows = rows.add(Q[:, 1:] - Q[:, :-1], -1.0, 1.0, "step bound")
-        self._n_step_aux = n_aux * (N - 1)
-        return A_step
+    def __init__(self, arm: Any, world: Any, metric: Metric, options: NlpOptions) -> None:
+        self.scale = arm.reach
+        self.arm_s, self.world_s = scaled_geometry(arm, world, self.scale)
+        self.pieces = convex_pieces(self.world_s)
+        self.metric, self.options = metric, options
+        self.step, self.step_init, self.n_step_aux = self._step_block()
+        self.waypoint, self.waypoint_init, self.n_way_aux = self._waypoint_block()
+        self.step_cost = self._step_cost()
+        self._keepers: dict[tuple[int, ...], _KeeperBlock] = {}
 
-    def _add_waypoint_rows(self, rows: _Rows, Q: ca.MX, margin: ca.MX) -> ca.MX:
-        """Waypoints ``1..N-1``: joints inside the world bounds, non-adjacent links apart.
-        Returns the waypoints' auxiliary variables."""
-        N = self.n_waypoints
-        way_f, self._way_init, n_aux = self._waypoint_block()
-        A_way = ca.MX.sym("A_way", n_aux, N - 1)
-        rows.add(way_f.map(N - 1)(Q[:, 1:], A_way, ca.repmat(margin, 1, N - 1)), 0.0, math.inf,
-                 "waypoint clearance")
-        self._n_way_aux = n_aux * (N - 1)
-        return A_way
-
-    def _add_goal_row(self, rows: _Rows, Q: ca.MX, goal: ca.MX) -> slice | None:
-        """The last end effector near the goal (its bound is set per solve); ``None`` without a goal."""
-        if not self.has_goal:
-            return None
-        pts_last, _ = forward_kinematics(self._arm_s, Q[:, -1])
-        ex, ey = pts_last[-1]
-        return rows.add(ca.vertcat((ex - goal[0]) ** 2 + (ey - goal[1]) ** 2), -math.inf, 0.0, "goal")
-
-    def _add_keeper_rows(self, rows: _Rows, Q: ca.MX, view_limits: ca.MX, margin: ca.MX) -> list[ca.MX]:
-        """Every keeper keeps seeing its point. Returns the sight lines' auxiliary variables and
-        sets the function initialising them."""
-        sight_aux, sight_init = [], []
-        for k, (w, p) in enumerate(self.keepers):
-            g_k, aux_k, init_k = self._keeper_block(Q[:, w], p, view_limits[0, k], view_limits[1, k], margin)
-            rows.add(g_k, 0.0, math.inf, f"keeper {w} sees point {p}")
-            sight_aux.append(aux_k)
-            sight_init.append(init_k)
-        self._sight_init = ca.Function("sight_init", [Q, margin], [ca.vertcat(*sight_init)]) if sight_init else None
-        return sight_aux
-
-    def _solver_options(self) -> dict[str, Any]:
-        """IPOPT's options: silent, the options' limits and barrier start, the user's extras last."""
-        o = self.options
-        return ipopt_options(max_iter=o.max_iter, max_wall_time_s=o.max_time_s, tol=o.tol,
-                             acceptable_tol=o.acceptable_tol, expand=True, extra=o.ipopt_options,
-                             mu_init=o.mu_init)
-
-    def _joint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per-joint variable bounds (radians): the limits, relative joints kept off ``+-pi``."""
-        arm = self.problem.arm
-        lo, hi = arm.lower.copy(), arm.upper.copy()
-        lo[1:] = np.maximum(lo[1:], -math.pi + FOLD_GUARD)
-        hi[1:] = np.minimum(hi[1:], math.pi - FOLD_GUARD)
-        return lo, hi
-
-    # one step: separating lines between link hulls and the pieces they can reach
     def _reachable(self) -> list[tuple[int, ConvexPiece]]:
-        arm = self._arm_s
+        """``(link, piece)`` pairs: the pieces each link can reach."""
+        arm = self.arm_s
         radii = np.cumsum(arm.links)
         base = np.asarray(arm.base)
         out = []
@@ -356,31 +312,32 @@ class PathNlp:
         return out
 
     def _step_block(self) -> tuple[ca.Function, ca.Function, int]:
-        arm = self._arm_s
-        n = arm.n_joints
+        """One step: separating lines between the hull of each link at both ends of the step and
+        every piece it can reach; ``m`` = (margin, weight of the sagitta bound)."""
+        n = self.arm_s.n_joints
         qa, qb = ca.SX.sym("qa", n), ca.SX.sym("qb", n)
-        m = ca.SX.sym("m")
+        m = ca.SX.sym("m", 2)                     # the margin, the weight of the sagitta bound
         pairs = self._reachable()
         aux = ca.SX.sym("aux", 2 * len(pairs))
-        pa, _ = forward_kinematics(arm, qa)
-        pb, _ = forward_kinematics(arm, qb)
+        pa, _ = forward_kinematics(self.arm_s, qa)
+        pb, _ = forward_kinematics(self.arm_s, qb)
+        sag = _sagittas(self.arm_s, qb - qa)
         g, init = [], []
         for k, (j, piece) in enumerate(pairs):
             hull = [pa[j], pa[j + 1], pb[j], pb[j + 1]]
-            gk, phi0, off0 = separating_line(hull, piece.vertices, aux[2 * k], aux[2 * k + 1], m, 0.0,
-                                             b_axes=piece.outward_normals)
+            gk, phi0, off0 = separating_line(hull, piece.vertices, aux[2 * k], aux[2 * k + 1],
+                                             m[0] + m[1] * sag[j], 0.0, b_axes=piece.outward_normals)
             g.append(gk)
             init += [phi0, off0]
-        f = ca.Function("step", [qa, qb, aux, m], [ca.vertcat(*g) if g else ca.SX(0, 1)])
-        fi = ca.Function("step_init", [qa, qb, m], [ca.vertcat(*init) if init else ca.SX(0, 1)])
+        f = ca.Function("step", [qa, qb, aux, m], [_column(g)])
+        fi = ca.Function("step_init", [qa, qb, m], [_column(init)])
         return f, fi, 2 * len(pairs)
 
-    # one waypoint: joints inside the bounds, non-adjacent links apart
     def _waypoint_block(self) -> tuple[ca.Function, ca.Function, int]:
-        arm, world = self._arm_s, self._world_s
+        """One waypoint: joints inside the world bounds (margin ``m``), non-adjacent links apart."""
+        arm, world = self.arm_s, self.world_s
         n = arm.n_joints
-        q = ca.SX.sym("q", n)
-        m = ca.SX.sym("m")
+        q, m = ca.SX.sym("q", n), ca.SX.sym("m")
         pairs = link_pairs(n)
         aux = ca.SX.sym("aux", 2 * len(pairs))
         pts, _ = forward_kinematics(arm, q)
@@ -391,77 +348,285 @@ class PathNlp:
         for i in range(1, n + 1):
             x, y = pts[i]
             r = radii[i]
-            if bx - r <= xmin:
-                g.append(x - xmin - m)
-            if bx + r >= xmax:
-                g.append(xmax - m - x)
-            if by - r <= ymin:
-                g.append(y - ymin - m)
-            if by + r >= ymax:
-                g.append(ymax - m - y)
+            g += [x - xmin - m] if bx - r <= xmin else []
+            g += [xmax - m - x] if bx + r >= xmax else []
+            g += [y - ymin - m] if by - r <= ymin else []
+            g += [ymax - m - y] if by + r >= ymax else []
         init = []
-        self_m = self.options.self_margin / self.scale
+        half = 0.5 * self.options.self_margin / self.scale
         for k, (i, j) in enumerate(pairs):
             gk, phi0, off0 = separating_line([pts[i], pts[i + 1]], [pts[j], pts[j + 1]], aux[2 * k],
-                                             aux[2 * k + 1], 0.5 * self_m, 0.5 * self_m)
+                                             aux[2 * k + 1], half, half)
             g.append(gk)
             init += [phi0, off0]
-        f = ca.Function("waypoint", [q, aux, m], [ca.vertcat(*g) if g else ca.SX(0, 1)])
-        fi = ca.Function("waypoint_init", [q], [ca.vertcat(*init) if init else ca.SX(0, 1)])
+        f = ca.Function("waypoint", [q, aux, m], [_column(g)])
+        fi = ca.Function("waypoint_init", [q], [_column(init)])
         return f, fi, 2 * len(pairs)
 
-    def _keeper_block(self, q: ca.MX, point: int, range_limit: ca.MX, angle_limit: ca.MX,
-                      margin: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
-        """The point in range (``|ee - p| <= range_limit``, NLP units) and in view (bearing offset
-        within ``+-angle_limit``, radians), the standoff, and the sight segment clear of the
-        pieces near the point."""
-        arm = self._arm_s
-        target_w = self.problem.inspection.points[point]
-        target = target_w / self.scale
-        tp = (float(target[0]), float(target[1]))
+    def _step_cost(self) -> ca.Function:
+        """``(qa, qb) -> (length, energy)`` of one step in the metric, smoothed
+        (``sqrt(d^2 + eps^2)`` per norm; NLP units, or radians for ``cspace``)."""
+        n = self.arm_s.n_joints
+        qa, qb = ca.SX.sym("qa", n), ca.SX.sym("qb", n)
+        eps2 = self.options.length_eps ** 2
+        if self.metric is Metric.CSPACE:
+            d2 = ca.sumsqr(qb - qa)
+            return ca.Function("step_cost", [qa, qb], [ca.sqrt(d2 + eps2), d2])
+        pa, _ = forward_kinematics(self.arm_s, qa)
+        pb, _ = forward_kinematics(self.arm_s, qb)
+        joints = range(n, n + 1) if self.metric is Metric.EE else range(1, n + 1)
+        length, energy = 0.0, 0.0
+        for j in joints:
+            dx, dy = pb[j][0] - pa[j][0], pb[j][1] - pa[j][1]
+            d2 = dx * dx + dy * dy
+            length, energy = length + ca.sqrt(d2 + eps2), energy + d2
+        return ca.Function("step_cost", [qa, qb], [length, energy])
+
+    def near(self, target_s: np.ndarray) -> tuple[int, ...]:
+        """Indices of the pieces within camera range of a target (NLP units): those its sight
+        lines must clear."""
+        reach = math.inf if self.arm_s.range is None else self.arm_s.range
+        return tuple(i for i, pc in enumerate(self.pieces) if float(pc.distance(target_s)) <= reach)
+
+    def target_margins(self, target_s: np.ndarray, near: tuple[int, ...]) -> np.ndarray:
+        """Per near piece, the margin the fixed target end of a sight line keeps (NLP units):
+        what its distance to the piece allows, at most the obstacle margin."""
+        return np.array([min(float(self.pieces[i].distance(target_s)) * TARGET_CLEARANCE_SHARE,
+                             self.options.margin / self.scale) for i in near])
+
+    def keeper(self, near: tuple[int, ...]) -> _KeeperBlock:
+        """The keeper functions for a point whose sight lines must clear the pieces ``near``."""
+        block = self._keepers.get(near)
+        if block is None:
+            block = self._keepers[near] = self._keeper_block(near)
+        return block
+
+    def _keeper_block(self, near: tuple[int, ...]) -> _KeeperBlock:
+        """The point in range (``|ee - p| <= range_limit``), in view (bearing offset within
+        ``+-angle_limit``, radians), the standoff, and the sight segment clear of ``near``."""
+        arm = self.arm_s
+        q, target, limits = ca.SX.sym("q", arm.n_joints), ca.SX.sym("target", 2), ca.SX.sym("limits", 2)
+        m, t_margins = ca.SX.sym("m"), ca.SX.sym("t_margins", len(near))
+        aux = ca.SX.sym("aux", 2 * len(near))
+        tp = (target[0], target[1])
         pts, heading = forward_kinematics(arm, q)
         ee = pts[-1]
-        g = [1.0 - (bearing_offset(heading, ee, tp) / angle_limit) ** 2]
+        g = [1.0 - (bearing_offset(heading, ee, tp) / limits[1]) ** 2]
         if arm.range is not None:
             dx, dy = tp[0] - ee[0], tp[1] - ee[1]
-            g.append(1.0 - (dx * dx + dy * dy) / (range_limit * range_limit))
+            g.append(1.0 - (dx * dx + dy * dy) / (limits[0] * limits[0]))
         stand = self.options.standoff / self.scale
         if stand > 0.0:
             g.append(standoff(pts, tp, stand) / (stand * stand))
-        reach = math.inf if arm.range is None else arm.range
-        near = [pc for pc in self.pieces if float(pc.distance(target)) <= reach]
-        aux = ca.MX.sym(f"sight_{point}", 2 * len(near))
         init = []
-        for k, piece in enumerate(near):
-            # the target is fixed: its margin is what its distance to the piece allows
-            t_margin = min(float(piece.distance(target)) * TARGET_CLEARANCE_SHARE,
-                           self.options.margin / self.scale)
-            gk, phi0, off0 = separating_line([pts[-1], tp], piece.vertices, aux[2 * k], aux[2 * k + 1],
-                                             [margin, t_margin], 0.0, b_axes=piece.outward_normals)
+        for k, i in enumerate(near):
+            piece = self.pieces[i]
+            gk, phi0, off0 = separating_line([ee, tp], piece.vertices, aux[2 * k], aux[2 * k + 1],
+                                             [m, t_margins[k]], 0.0, b_axes=piece.outward_normals)
             g.append(gk)
             init += [phi0, off0]
-        return ca.vertcat(*g), aux, ca.vertcat(*init) if init else ca.MX(0, 1)
+        f = ca.Function("keeper", [q, target, limits, m, t_margins, aux], [_column(g)])
+        fi = ca.Function("keeper_init", [q, target, m, t_margins], [_column(init)])
+        return _KeeperBlock(f, fi, 2 * len(near))
 
-    def _objective(self, Q: ca.MX) -> ca.MX:
-        arm = self._arm_s
-        n = arm.n_joints
-        qa, qb = ca.SX.sym("qa", n), ca.SX.sym("qb", n)
-        pa, _ = forward_kinematics(arm, qa)
-        pb, _ = forward_kinematics(arm, qb)
-        length = 0.0
-        energy = 0.0
-        for j in range(1, n + 1):
-            dx, dy = pb[j][0] - pa[j][0], pb[j][1] - pa[j][1]
-            d2 = dx * dx + dy * dy
-            length = length + ca.sqrt(d2 + self.options.length_eps ** 2)
-            energy = energy + d2
-        f = ca.Function("step_cost", [qa, qb], [length, energy])
-        N = self.n_waypoints
-        L, E = f.map(N - 1)(Q[:, :-1], Q[:, 1:])
-        return ca.sum2(L) + self.options.energy_weight * (N - 1) * ca.sum2(E)
+
+def _sagittas(arm: Any, d: ca.SX) -> list[ca.SX]:
+    """Per link, how far (NLP units) the link strays during a step of joint motion ``d``
+    (radians) from the hull of its end points at both ends of the step.
+
+    Joint ``j + 1``'s position along the step is ``p(t) = base + sum_k L_k e^{i theta_k(t)}`` with
+    ``theta_k' = w_k = d_0 + ... + d_k``, so ``|p''| <= sum_{k <= j} L_k w_k^2``, and a curve
+    strays from its chord by at most ``max |p''| / 8``. Every point of link ``j`` at time ``t``
+    lies between its two end points, the inner of which strays less: so link ``j`` stays within
+    ``sum_{k <= j} L_k w_k^2 / 8`` of the hull. Adding it to the margin makes a separating line
+    hold for the whole swept link, not just its end positions.
+    """
+    out, acc, w = [], 0.0, 0.0
+    for j, length in enumerate(arm.links):
+        w = w + d[j]
+        acc = acc + length * w * w
+        out.append(acc / 8.0)
+    return out
+
+
+def _column(exprs: list[Any]) -> ca.SX:
+    """Expressions stacked into one SX column (an empty ``0 x 1`` one for none)."""
+    return ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
+
+
+_BLOCKS: weakref.WeakKeyDictionary[Any, dict[tuple, _Blocks]] = weakref.WeakKeyDictionary()
+
+
+def _blocks(arm: Any, world: Any, metric: Metric, options: NlpOptions) -> _Blocks:
+    """The cached :class:`_Blocks` of an arm (by value) and world (by identity, held weakly),
+    metric and the options that shape them."""
+    per_world = _BLOCKS.setdefault(world, {})
+    key = (arm, metric, options.self_margin, options.standoff, options.length_eps, options.margin)
+    blocks = per_world.get(key)
+    if blocks is None:
+        blocks = per_world[key] = _Blocks(arm, world, metric, options)
+    return blocks
+
+
+@dataclass(frozen=True)
+class _KeeperGroup:
+    """Keepers whose points have the same near pieces: one mapped keeper function.
+
+    Attributes
+    ----------
+    near
+        The pieces their sight lines clear.
+    members
+        Indices into the NLP's keepers.
+    """
+
+    near: tuple[int, ...]
+    members: tuple[int, ...]
+
+    @property
+    def param(self) -> str:
+        """The group's parameter block: per member (column) target (2), limits (2), target margins."""
+        return "keepers_" + "_".join(map(str, self.near))
+
+
+# ---------------------------------------------------------------------- the NLP
+class PathNlp:
+    """The smoothing NLP for one geometry, waypoint count and keeper layout; solve many times.
+
+    Parameters
+    ----------
+    problem
+        Supplies the arm, the world, the goal and the inspection points (a solve may pass another
+        problem of the same arm, world and points, e.g. with another start or goal).
+    n_waypoints
+        ``N``.
+    keepers
+        ``(waypoint index, inspection point index)`` pairs: that waypoint must keep seeing that
+        point. Indices refer to the resampled path.
+    options
+        Margins and solver settings.
+    metric
+        The metric whose length is minimised; default the problem's cost metric.
+    """
+
+    def __init__(self, problem: Problem, n_waypoints: int,
+                 keepers: tuple[tuple[int, int], ...] = (),
+                 options: NlpOptions | None = None, metric: Metric | None = None) -> None:
+        t0 = time.perf_counter()
+        self.problem = problem
+        self.options = options if options is not None else NlpOptions()
+        self.metric = Metric(metric) if metric is not None else problem.cost_metric
+        self.n_waypoints = n_waypoints
+        self.keepers = tuple(keepers)
+        self.n_joints = problem.arm.n_joints
+        self.has_goal = problem.goal is not None
+        self.blocks = _blocks(problem.arm, problem.world, self.metric, self.options)
+        self.scale = self.blocks.scale
+        self.groups = self._groups(problem)
+        self._build()
+        self._q_lo, self._q_hi = self._joint_bounds()
+        #: Time spent building (seconds).
+        self.build_time_s = time.perf_counter() - t0
+        log.debug("path NLP N=%d, %d keepers: %d variables, %d constraints, built in %.2f s",
+                  n_waypoints, len(self.keepers), self._nx, len(self._lbg), self.build_time_s)
+
+    def _groups(self, problem: Problem) -> tuple[_KeeperGroup, ...]:
+        """The keepers grouped by the pieces near their points."""
+        by_near: dict[tuple[int, ...], list[int]] = {}
+        for k, (_, p) in enumerate(self.keepers):
+            near = self.blocks.near(problem.inspection.points[p] / self.scale)
+            by_near.setdefault(near, []).append(k)
+        return tuple(_KeeperGroup(near, tuple(ks)) for near, ks in by_near.items())
+
+    def _build(self) -> None:
+        """Declare the variables and parameters, add every constraint family, build the solver."""
+        n, N = self.n_joints, self.n_waypoints
+        Q = ca.MX.sym("Q", n, N)
+        self._layout = ParamLayout(ca.MX)
+        margin = self._layout.add("margin")                      # obstacle margin (NLP units)
+        pair_margin = self._layout.add("pair_margin", 2, N - 1)  # per step: margin, sagitta weight
+        goal = self._layout.add("goal", 2)                       # goal position (NLP units)
+        rows = _Rows()
+        xs = [ca.vec(Q), ca.vec(self._add_step_rows(rows, Q, pair_margin)),
+              ca.vec(self._add_waypoint_rows(rows, Q, margin))]
+        self._goal_row = self._add_goal_row(rows, Q, goal)
+        xs += [ca.vec(a) for a in self._add_keeper_rows(rows, Q, margin)]
+        L, E = self.blocks.step_cost.map(N - 1)(Q[:, :-1], Q[:, 1:])
+        objective = ca.sum2(L) + self.options.energy_weight * (N - 1) * ca.sum2(E)
+        x = ca.vertcat(*xs)
+        self._nx, self._n_q = x.numel(), n * N
+        g = rows.g()
+        self._lbg, self._ubg = rows.bounds()
+        #: Row range of every constraint block, by label (for diagnostics).
+        self.row_blocks = dict(rows.blocks)
+        self._stop = _StopCallback(f"stop_{id(self)}", self._nx, g.numel(), self._layout.size)
+        self._solver = ca.nlpsol("path_smoothing", "ipopt",
+                                 {"x": x, "p": self._layout.vector(), "f": objective, "g": g},
+                                 self._solver_options())
+
+    def _add_step_rows(self, rows: _Rows, Q: ca.MX, pair_margin: ca.MX) -> ca.MX:
+        """Per step: separating lines between the swept links and the obstacle pieces (margin
+        per step), and the step bound (scaled per solve). Returns the steps' auxiliary variables."""
+        N, b = self.n_waypoints, self.blocks
+        A_step = ca.MX.sym("A_step", b.n_step_aux, N - 1)
+        if b.n_step_aux:
+            rows.add(b.step.map(N - 1)(Q[:, :-1], Q[:, 1:], A_step, pair_margin), 0.0, math.inf,
+                     "step clearance")
+        self._step_rows = rows.add(Q[:, 1:] - Q[:, :-1], -1.0, 1.0, "step bound")
+        return A_step
+
+    def _add_waypoint_rows(self, rows: _Rows, Q: ca.MX, margin: ca.MX) -> ca.MX:
+        """Waypoints ``1..N-1``: joints inside the world bounds, non-adjacent links apart.
+        Returns the waypoints' auxiliary variables."""
+        N, b = self.n_waypoints, self.blocks
+        A_way = ca.MX.sym("A_way", b.n_way_aux, N - 1)
+        rows.add(b.waypoint.map(N - 1)(Q[:, 1:], A_way, ca.repmat(margin, 1, N - 1)), 0.0, math.inf,
+                 "waypoint clearance")
+        return A_way
+
+    def _add_goal_row(self, rows: _Rows, Q: ca.MX, goal: ca.MX) -> slice | None:
+        """The last end effector near the goal (its bound is set per solve); ``None`` without a goal."""
+        if not self.has_goal:
+            return None
+        pts_last, _ = forward_kinematics(self.blocks.arm_s, Q[:, -1])
+        ex, ey = pts_last[-1]
+        return rows.add(ca.vertcat((ex - goal[0]) ** 2 + (ey - goal[1]) ** 2), -math.inf, 0.0, "goal")
+
+    def _add_keeper_rows(self, rows: _Rows, Q: ca.MX, margin: ca.MX) -> list[ca.MX]:
+        """Every keeper keeps seeing its point, one mapped call per group. Returns the groups'
+        sight-line auxiliary variables."""
+        aux = []
+        for group in self.groups:
+            block, count = self.blocks.keeper(group.near), len(group.members)
+            data = self._layout.add(group.param, 4 + len(group.near), count)
+            cols = [self.keepers[k][0] for k in group.members]
+            A = ca.MX.sym(f"A_{group.param}", block.n_aux, count)
+            rows.add(block.g.map(count)(Q[:, cols], data[0:2, :], data[2:4, :], ca.repmat(margin, 1, count),
+                                        data[4:, :], A), 0.0, math.inf, f"keepers {group.near}")
+            aux.append(A)
+        return aux
+
+    def _solver_options(self) -> dict[str, Any]:
+        """IPOPT's options: silent, the options' limits and barrier start, the stop callback,
+        the user's extras last."""
+        o = self.options
+        opts = ipopt_options(max_iter=o.max_iter, max_wall_time_s=o.max_time_s, tol=o.tol,
+                             acceptable_tol=o.acceptable_tol, expand=o.expand, extra=o.ipopt_options,
+                             mu_init=o.mu_init)
+        opts["iteration_callback"] = self._stop
+        return opts
+
+    def _joint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-joint variable bounds (radians): the limits, relative joints kept off ``+-pi``."""
+        arm = self.problem.arm
+        lo, hi = arm.lower.copy(), arm.upper.copy()
+        lo[1:] = np.maximum(lo[1:], -math.pi + FOLD_GUARD)
+        hi[1:] = np.minimum(hi[1:], math.pi - FOLD_GUARD)
+        return lo, hi
 
     # ------------------------------------------------------------------ solving
-    def solve(self, initial: np.ndarray, margin: float | None = None) -> NlpSolution:
+    def solve(self, initial: np.ndarray, margin: float | None = None, deadline: Deadline | None = None,
+              problem: Problem | None = None, sagitta: float = 1.0) -> NlpSolution:
         """Smooth the resampled path ``initial`` (``(N, n)``, radians; ``initial[0]`` the start).
 
         Parameters
@@ -471,63 +636,107 @@ class PathNlp:
             is where they start from.
         margin
             Obstacle and border clearance (workspace units); default the options' margin.
+        deadline
+            IPOPT stops at the first iteration after it expires (or is cancelled); the options'
+            ``max_time_s`` caps every solve as well.
+        problem
+            The problem solved (its start, goal and points); default the one built for. Must have
+            this NLP's arm, world and inspection points.
+        sagitta
+            Weight of the swept-link bound (:func:`_sagittas`) in the step margins (fraction):
+            1 proves the swept motion clear; less trusts the exact check that follows.
         """
-        arm = self.problem.arm
-        q0 = unwrap(arm, normalise(arm, initial))   # relative joints in (-pi, pi), joint 0 continuous
+        problem = problem if problem is not None else self.problem
+        q0 = unwrap(problem.arm, normalise(problem.arm, initial))   # relative joints in (-pi, pi)
         if q0.shape != (self.n_waypoints, self.n_joints):
             raise ValueError(f"expected an initial path of shape {(self.n_waypoints, self.n_joints)}, "
                              f"got {q0.shape}")
         m_s = (self.options.margin if margin is None else float(margin)) / self.scale
-        x0 = self._initial_x(q0, m_s)
+        steps = self._step_margins(q0, m_s, sagitta, problem)
+        x0 = self._initial_x(q0, steps, m_s, problem)
         lbx, ubx = self._variable_bounds(q0)
         # keep the initial guess inside the variable bounds
         x0[: self._n_q] = np.clip(x0[: self._n_q], lbx[: self._n_q], ubx[: self._n_q])
-        lbg, ubg = self._constraint_bounds(q0)
-        params = self._parameters(q0, m_s)
+        lbg, ubg = self._constraint_bounds(q0, problem)
+        params = self._parameters(q0, steps, m_s, problem)
         t0 = time.perf_counter()
-        sol = self._solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        self._stop.deadline = deadline
+        try:
+            sol = self._solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        finally:
+            self._stop.deadline = None
         return self._solution(np.asarray(sol["x"]).ravel(), initial, time.perf_counter() - t0)
 
-    def _parameters(self, q0: np.ndarray, m_s: float) -> np.ndarray:
-        """The parameter vector for the unwrapped initial guess ``q0`` (radians) and the obstacle
-        margin ``m_s`` (NLP units)."""
-        problem = self.problem
-        # the first step starts at the fixed start: do not demand more clearance than it has
-        _, start_clear = problem.validity.check(q0[:1])
-        pair_margin = np.full(self.n_waypoints - 1, m_s)
-        pair_margin[0] = min(m_s, START_CLEARANCE_SHARE * float(start_clear[0]) / self.scale)
+    def _parameters(self, q0: np.ndarray, steps: np.ndarray, m_s: float, problem: Problem) -> np.ndarray:
+        """The parameter vector for the unwrapped initial guess ``q0`` (radians), the steps'
+        margins and sagitta weights ``steps`` ``(2, N - 1)`` and the obstacle margin ``m_s``
+        (NLP units)."""
         goal = (problem.goal.position / self.scale) if self.has_goal else np.zeros(2)
-        return self._layout.pack(margin=m_s, pair_margin=pair_margin, goal=goal,
-                                 view_limits=self._view_limits(q0))
+        limits = self._view_limits(q0, problem)
+        groups = {}
+        for group in self.groups:
+            cols = []
+            for k in group.members:
+                target_s = problem.inspection.points[self.keepers[k][1]] / self.scale
+                cols.append(np.concatenate((target_s, limits[:, k],
+                                            self.blocks.target_margins(target_s, group.near))))
+            groups[group.param] = np.stack(cols, axis=1)
+        return self._layout.pack(margin=m_s, pair_margin=steps, goal=goal, **groups)
 
-    def _view_limits(self, q0: np.ndarray) -> np.ndarray:
-        """Per keeper (columns): range limit (NLP units) and angle limit (radians) for this
-        initial guess, ``(2, K)``."""
-        arm = self.problem.arm
-        keep = 1.0 - self.options.view_margin
-        out = np.empty((2, len(self.keepers)))
-        for k, (w, p) in enumerate(self.keepers):
-            ee = arm.end_effector(q0[w])
-            d = self.problem.inspection.points[p] - ee
-            dist = float(np.hypot(d[0], d[1]))
-            off = abs(float(wrap_angle(math.atan2(d[1], d[0]) - arm.heading(q0[w]))))
-            r = arm.sensor_range
-            out[0, k] = (min(max(keep * r, dist), r) if math.isfinite(r) else 1.0) / self.scale
-            out[1, k] = min(max(keep * 0.5 * arm.fov, off), 0.5 * arm.fov)
+    def _step_margins(self, q0: np.ndarray, m_s: float, sagitta: float, problem: Problem) -> np.ndarray:
+        """Per step (columns), the obstacle margin (NLP units) and the sagitta weight, ``(2, N - 1)``.
+
+        The margin is ``m_s``, but never more than the initial guess's own slack in the step's
+        rows (less :data:`GUESS_SLACK_SHARE` of it; never below 0), so the guess stays feasible
+        where it can; the first step, which leaves the fixed start, keeps at most a share of the
+        start's clearance.
+        """
+        N, b = self.n_waypoints, self.blocks
+        out = np.empty((2, N - 1))
+        out[0], out[1] = m_s, sagitta
+        if b.n_step_aux:
+            QT = q0.T
+            aux = b.step_init.map(N - 1)(QT[:, :-1], QT[:, 1:], out)
+            slack = np.asarray(b.step.map(N - 1)(QT[:, :-1], QT[:, 1:], aux, np.array([0.0, sagitta])))
+            out[0] = np.clip((1.0 - GUESS_SLACK_SHARE) * slack.min(axis=0), 0.0, m_s)
+        _, start_clear = problem.validity.check(q0[:1])
+        out[0, 0] = min(out[0, 0], START_CLEARANCE_SHARE * float(start_clear[0]) / self.scale)
         return out
 
-    def _initial_x(self, q0: np.ndarray, m_s: float) -> np.ndarray:
+    def _view_limits(self, q0: np.ndarray, problem: Problem) -> np.ndarray:
+        """Per keeper (columns): range limit (NLP units) and angle limit (radians) for this
+        initial guess, ``(2, K)``."""
+        arm = problem.arm
+        keep = 1.0 - self.options.view_margin
+        out = np.empty((2, len(self.keepers)))
+        if not self.keepers:
+            return out
+        w = np.array([k[0] for k in self.keepers])
+        d = problem.inspection.points[[k[1] for k in self.keepers]] - arm.end_effector(q0[w])
+        dist = np.hypot(d[:, 0], d[:, 1])
+        off = np.abs(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - arm.heading(q0[w])))
+        r = arm.sensor_range
+        out[0] = (np.minimum(np.maximum(keep * r, dist), r) if math.isfinite(r) else 1.0) / self.scale
+        out[1] = np.minimum(np.maximum(keep * 0.5 * arm.fov, off), 0.5 * arm.fov)
+        return out
+
+    def _initial_x(self, q0: np.ndarray, steps: np.ndarray, m_s: float, problem: Problem) -> np.ndarray:
         """The full initial guess: the waypoints ``q0`` (radians), then every auxiliary block
-        initialised from them (margin ``m_s``, NLP units)."""
-        N = self.n_waypoints
+        initialised from them (step margins ``steps``, margin ``m_s``, NLP units)."""
+        N, b = self.n_waypoints, self.blocks
         QT = q0.T
         x0 = [QT.ravel(order="F")]
-        if self._n_step_aux:
-            x0.append(np.asarray(self._step_init.map(N - 1)(QT[:, :-1], QT[:, 1:], m_s)).ravel(order="F"))
-        if self._n_way_aux:
-            x0.append(np.asarray(self._way_init.map(N - 1)(QT[:, 1:])).ravel(order="F"))
-        if self._sight_init is not None:
-            x0.append(np.asarray(self._sight_init(QT, m_s)).ravel())
+        if b.n_step_aux:
+            x0.append(np.asarray(b.step_init.map(N - 1)(QT[:, :-1], QT[:, 1:], steps)).ravel(order="F"))
+        if b.n_way_aux:
+            x0.append(np.asarray(b.waypoint_init.map(N - 1)(QT[:, 1:])).ravel(order="F"))
+        for group in self.groups:
+            block, count = b.keeper(group.near), len(group.members)
+            cols = [self.keepers[k][0] for k in group.members]
+            targets = problem.inspection.points[[self.keepers[k][1] for k in group.members]].T / self.scale
+            t_margins = np.stack([b.target_margins(t, group.near) for t in targets.T], axis=1)
+            init = block.init.map(count)(QT[:, cols], targets, m_s, t_margins.reshape(len(group.near), count))
+            x0.append(np.asarray(init).ravel(order="F"))
         return np.concatenate(x0)
 
     def _variable_bounds(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -542,10 +751,10 @@ class PathNlp:
         lbx[: self._n_q], ubx[: self._n_q] = lo, hi
         return lbx, ubx
 
-    def _constraint_bounds(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _constraint_bounds(self, q0: np.ndarray, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
         """Constraint bounds for the initial guess ``q0``: the step bound at least its largest
         step (radians), the goal tolerance less the margin (never below a share of it)."""
-        o, goal = self.options, self.problem.goal
+        o, goal = self.options, problem.goal
         lbg, ubg = self._lbg.copy(), self._ubg.copy()
         steps = np.abs(np.diff(q0, axis=0)).max()
         h = max(o.step, steps * (1.0 + STEP_BOUND_SLACK))
@@ -562,9 +771,10 @@ class PathNlp:
         stats = self._solver.stats()
         path = normalise(arm, x[: self._n_q].reshape(self.n_waypoints, self.n_joints))
         path[0] = initial[0]
-        return NlpSolution(path=path, success=bool(stats.get("success", False)),
-                           status=str(stats.get("return_status", "")),
-                           iterations=int(stats.get("iter_count", 0)), solve_time_s=solve_time_s)
+        status = str(stats.get("return_status", ""))
+        return NlpSolution(path=path, success=bool(stats.get("success", False)), status=status,
+                           iterations=int(stats.get("iter_count", 0)), solve_time_s=solve_time_s,
+                           stopped=status in TIME_STATUSES)
 
 
 def unwrap(arm: Any, path: np.ndarray) -> np.ndarray:
@@ -579,22 +789,33 @@ def unwrap(arm: Any, path: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- cache
-_CACHE: weakref.WeakKeyDictionary[Problem, dict[tuple, PathNlp]] = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary[Any, dict[tuple, PathNlp]] = weakref.WeakKeyDictionary()
+
+
+def cache_key(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int], ...],
+              options: NlpOptions, metric: Metric | None = None) -> tuple:
+    """What a built :class:`PathNlp` depends on, besides the world (by identity): the arm, whether
+    there is a goal, the metric, ``N``, every keeper's waypoint, point and near pieces (targets,
+    start, goal and margins are parameters or bounds, set per solve), and the options."""
+    metric = Metric(metric) if metric is not None else problem.cost_metric
+    blocks = _blocks(problem.arm, problem.world, metric, options)
+    shape = tuple((w, p, blocks.near(problem.inspection.points[p] / blocks.scale)) for w, p in keepers)
+    return (problem.arm, problem.goal is not None, metric, n_waypoints, shape, options)
 
 
 def path_nlp(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int], ...],
-             options: NlpOptions) -> tuple[PathNlp, bool]:
-    """The :class:`PathNlp` for this structure, built once per problem and reused.
+             options: NlpOptions, metric: Metric | None = None) -> tuple[PathNlp, bool]:
+    """The :class:`PathNlp` of this structure (:func:`cache_key`), built once and reused by
+    every problem of the same world and arm (e.g. with another start, goal or cost metric).
 
     Returns the NLP and whether it was built by this call.
     """
-    per_problem = _CACHE.setdefault(problem, {})
-    key = (n_waypoints, keepers, options)
-    nlp = per_problem.get(key)
+    per_world = _CACHE.setdefault(problem.world, {})
+    key = cache_key(problem, n_waypoints, keepers, options, metric)
+    nlp = per_world.get(key)
     if nlp is not None:
         return nlp, False
-    nlp = PathNlp(problem, n_waypoints, keepers, options)
-    per_problem[key] = nlp
+    nlp = per_world[key] = PathNlp(problem, n_waypoints, keepers, options, key[2])
     return nlp, True
 
 

@@ -2,7 +2,8 @@
 
 A path is a sequence of waypoints ``(N, n)`` joined by straight joint-space motions (see
 :mod:`planner.core.motion_check`). Shortcutting replaces a stretch of the path by something shorter in the
-``joints`` metric and keeps the change only when
+problem's cost metric (:attr:`planner.core.problem.Problem.cost_metric`: ``joints``, ``cspace`` or
+``ee``) and keeps the change only when
 
 * every new motion is certified collision-free (all candidates of a round are checked in one
   :meth:`planner.core.motion_check.MotionChecker.motions_valid` call);
@@ -24,17 +25,17 @@ Three kinds of edit, all expressed as one *candidate* type (a stretch from a poi
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.metrics import interpolate, joint_delta, joints_distance_from_positions, normalise
+from planner.core.budget import Deadline, resolve
+from planner.core.metrics import Metric, interpolate, joint_delta, joints_distance_from_positions, normalise
 from planner.core.problem import Problem
 
 log = logging.getLogger(__name__)
 
-#: A shortcut must shorten the path by more than this (workspace units) to be taken; keeps
+#: A shortcut must shorten the path by more than this (the metric's unit) to be taken; keeps
 #: round-off from driving endless zero-gain edits.
 MIN_GAIN = 1e-6
 #: Interior states of every candidate motion checked (validity only) before the certified check.
@@ -66,8 +67,8 @@ class ShortcutOptions:
     greedy
         Run greedy passes (before and after the random rounds).
     max_time_s
-        Wall-clock budget (seconds) of all passes together: no greedy step and no random round
-        starts after it.
+        Wall-clock cap (seconds) of all passes together: no greedy step and no random round
+        starts after it (nor after the caller's deadline). The rounds bound the work first.
     """
 
     max_rounds: int = 200
@@ -108,16 +109,20 @@ class ShortcutStats:
         Edits applied (greedy and random).
     motions_checked
         Candidate motions sent to the motion checker.
+    budget_hit
+        Whether the time cap or the caller's deadline cut the passes short.
     """
 
     rounds: int
     accepted: int
     motions_checked: int
+    budget_hit: bool = False
 
 
 # ---------------------------------------------------------------------- working path
 class _WorkPath:
-    """A path with the per-waypoint data shortcutting needs (positions, seen points, costs)."""
+    """A path with the per-waypoint data shortcutting needs (positions, seen points, costs in
+    the problem's metric)."""
 
     def __init__(self, problem: Problem, q: np.ndarray, seen: np.ndarray | None = None) -> None:
         self.problem = problem
@@ -126,7 +131,7 @@ class _WorkPath:
         if seen is None:
             seen = _seen(problem, self.q)
         self.seen = seen
-        self.seg = joints_distance_from_positions(self.pos[:-1], self.pos[1:])
+        self.seg = _step_cost(problem, self.q[:-1], self.q[1:], self.pos[:-1], self.pos[1:])
         self.count = self.seen.sum(axis=0)
         # prefix[k] = points seen by waypoints 0..k-1, summed
         self.prefix = np.concatenate((np.zeros((1, seen.shape[1]), dtype=int), np.cumsum(seen, axis=0)))
@@ -139,6 +144,20 @@ class _WorkPath:
     @property
     def cost(self) -> float:
         return float(self.seg_prefix[-1])
+
+
+def _step_cost(problem: Problem, qa: np.ndarray, qb: np.ndarray, pa: np.ndarray,
+               pb: np.ndarray) -> np.ndarray:
+    """Cost of the motions ``qa -> qb`` ``(M, n)`` (radians) in the problem's metric, from the
+    joint positions ``pa``, ``pb`` ``(M, n + 1, 2)`` already at hand (``(M,)``)."""
+    metric = problem.cost_metric
+    if metric is Metric.CSPACE:
+        d = joint_delta(problem.arm, qa, qb)
+        return np.sqrt((d * d).sum(axis=-1))
+    if metric is Metric.EE:
+        diff = pa[..., -1, :] - pb[..., -1, :]
+        return np.sqrt((diff * diff).sum(axis=-1))
+    return joints_distance_from_positions(pa, pb)
 
 
 def _seen(problem: Problem, q: np.ndarray) -> np.ndarray:
@@ -240,7 +259,7 @@ def _evaluate(w: _WorkPath, cand: _Candidates) -> tuple[np.ndarray, np.ndarray, 
     src, dst, who = _chains(w, cand)
     all_q = np.concatenate((w.q, cand.new))
     all_pos = np.concatenate((w.pos, problem.arm.joint_positions(cand.new))) if len(cand.new) else w.pos
-    step_cost = joints_distance_from_positions(all_pos[src], all_pos[dst])
+    step_cost = _step_cost(problem, all_q[src], all_q[dst], all_pos[src], all_pos[dst])
     cost = np.bincount(who, weights=step_cost, minlength=m)
     gain = (w.seg_prefix[cand.b + 1] - w.seg_prefix[cand.a]) - cost
     ok = gain > MIN_GAIN
@@ -326,12 +345,13 @@ def _remove_duplicates(w: _WorkPath) -> _WorkPath:
     return _WorkPath(w.problem, w.q[~dup], w.seen[~dup])
 
 
-def _greedy_pass(w: _WorkPath, deadline: float) -> tuple[_WorkPath, int, int]:
+def _greedy_pass(w: _WorkPath, deadline: Deadline) -> tuple[_WorkPath, int, int, bool]:
     """From each waypoint, jump to the farthest later waypoint one valid motion reaches; no step
-    starts at or after ``deadline`` (a ``time.perf_counter()`` value, seconds)."""
+    starts once ``deadline`` has expired. Returns the path, the edits, the motions checked and
+    whether the deadline cut the pass short."""
     accepted = checked = 0
     i = 0
-    while i < w.n - 2 and time.perf_counter() < deadline:
+    while i < w.n - 2 and not deadline.expired():
         offsets = list(_GREEDY_FIRST_OFFSETS)
         while offsets[-1] * 2 < w.n:
             offsets.append(offsets[-1] * 2)
@@ -348,7 +368,7 @@ def _greedy_pass(w: _WorkPath, deadline: float) -> tuple[_WorkPath, int, int]:
             w = _apply(w, cand, [int(good[-1])])      # the farthest target
             accepted += 1
         i += 1
-    return w, accepted, checked
+    return w, accepted, checked, i < w.n - 2 and deadline.expired()
 
 
 def _random_positions(w: _WorkPath, rng: np.random.Generator, m: int,
@@ -414,50 +434,83 @@ def _concat(batches: list[_Candidates]) -> _Candidates:
 
 # ---------------------------------------------------------------------- entry point
 def shortcut_path(problem: Problem, path: np.ndarray, options: ShortcutOptions | None = None,
-                  rng: np.random.Generator | None = None) -> tuple[np.ndarray, ShortcutStats]:
+                  rng: np.random.Generator | None = None,
+                  deadline: Deadline | None = None) -> tuple[np.ndarray, ShortcutStats]:
     """Shorten a valid path by coverage-preserving shortcuts.
 
     Parameters
     ----------
     problem
-        Supplies the arm, the certified motion checker and the inspection points.
+        Supplies the arm, the certified motion checker, the inspection points and the cost
+        metric.
     path
         Waypoints ``(N, n)`` (radians) of a valid path.
     options
         Budgets and the mix of edits.
     rng
         Source of every random choice.
+    deadline
+        The caller's deadline; the passes stop at it or at ``options.max_time_s``, whichever comes
+        first, and return the path so far (every edit applied is complete and checked).
 
     Returns
     -------
     path
-        The new waypoints; same first and last waypoint, never longer (joints metric), every
-        point seen by some waypoint of the input is seen by some waypoint of the output.
+        The new waypoints; same first and last waypoint, never longer (the problem's metric),
+        every point seen by some waypoint of the input is seen by some waypoint of the output.
     stats
-        Rounds, accepted edits and motions checked.
+        Rounds, accepted edits, motions checked and whether the time ran out.
     """
     options = options or ShortcutOptions()
     rng = rng if rng is not None else np.random.default_rng()
-    deadline = time.perf_counter() + options.max_time_s
+    deadline = resolve(deadline, options.max_time_s)
     w = _remove_duplicates(_WorkPath(problem, np.array(path, dtype=float)))
-    accepted = checked = rounds = 0
     if w.n < 3:
         return w.q, ShortcutStats(0, 0, 0)
-    if options.greedy:
-        w, acc, chk = _greedy_pass(w, deadline)
-        accepted, checked = accepted + acc, checked + chk
-    stall = 0
-    while rounds < options.max_rounds and w.n >= 3 and time.perf_counter() < deadline:
-        before = w.cost
-        w, acc, chk = _random_round(w, rng, options)
-        rounds += 1
-        accepted, checked = accepted + acc, checked + chk
-        stall = stall + 1 if before - w.cost <= options.min_improvement * before else 0
-        if stall >= options.patience:
-            break
-    if options.greedy and w.n >= 3:
-        w, acc, chk = _greedy_pass(w, deadline)
-        accepted, checked = accepted + acc, checked + chk
-    log.debug("shortcut: %d rounds, %d edits, %d motions checked, cost %.1f", rounds, accepted,
-              checked, w.cost)
-    return w.q, ShortcutStats(rounds=rounds, accepted=accepted, motions_checked=checked)
+    run = _Passes(w, rng, options, deadline)
+    run.run()
+    log.debug("shortcut: %d rounds, %d edits, %d motions checked, cost %.1f", run.rounds, run.accepted,
+              run.checked, run.w.cost)
+    return run.w.q, ShortcutStats(rounds=run.rounds, accepted=run.accepted, motions_checked=run.checked,
+                                  budget_hit=run.cut_short)
+
+
+class _Passes:
+    """The passes of one :func:`shortcut_path` run: greedy, random rounds, greedy again."""
+
+    def __init__(self, w: _WorkPath, rng: np.random.Generator, options: ShortcutOptions,
+                 deadline: Deadline) -> None:
+        self.w, self.rng, self.options, self.deadline = w, rng, options, deadline
+        self.rounds = self.accepted = self.checked = 0
+        #: Whether the deadline stopped a pass that had work left.
+        self.cut_short = False
+
+    def run(self) -> None:
+        """Greedy pass, random rounds until the budget, the patience or the deadline, greedy pass."""
+        if self.options.greedy:
+            self.greedy()
+        self.random_rounds()
+        if self.options.greedy and self.w.n >= 3:
+            self.greedy()
+
+    def greedy(self) -> None:
+        """One greedy pass (stops at the deadline)."""
+        self.w, acc, chk, cut = _greedy_pass(self.w, self.deadline)
+        self.accepted, self.checked = self.accepted + acc, self.checked + chk
+        self.cut_short = self.cut_short or cut
+
+    def random_rounds(self) -> None:
+        """Random rounds up to ``max_rounds``, until ``patience`` rounds in a row gain too little
+        or the deadline expires."""
+        o, stall = self.options, 0
+        while self.rounds < o.max_rounds and self.w.n >= 3:
+            if self.deadline.expired():
+                self.cut_short = True
+                return
+            before = self.w.cost
+            self.w, acc, chk = _random_round(self.w, self.rng, o)
+            self.rounds += 1
+            self.accepted, self.checked = self.accepted + acc, self.checked + chk
+            stall = stall + 1 if before - self.w.cost <= o.min_improvement * before else 0
+            if stall >= o.patience:
+                return

@@ -19,13 +19,20 @@
 Whatever a stage produces is judged by one rule (:class:`planner.post.acceptance.AcceptanceRule`,
 built on the independent checker :func:`planner.core.pathcheck.check_path`: every waypoint
 valid, every motion certified, the start unchanged, the goal still reached, every point the
-input saw still seen from some waypoint) and kept only when it is also no longer (``joints``
-metric) than the path so far. So the result is never invalid, never longer, and never sees less than the input.
+input saw still seen from some waypoint) and kept only when it is also no longer than the path
+so far in the problem's cost metric (:attr:`planner.core.problem.Problem.cost_metric`, which the
+shortcuts and the NLP objective minimise too). So the result is never invalid, never longer, and
+never sees less than the input.
+
+Anytime and deadline-bound: :func:`smooth` runs to one :class:`planner.core.budget.Deadline`
+(the caller's, capped at ``max_time_s``); every stage gets a share of it, stops at it, and the
+best accepted path so far is returned. By default the work is bounded by counts (shortcut rounds,
+IPOPT iterations, repair attempts), so the seed alone decides the result; when a time limit binds
+the report says so (:attr:`SmoothReport.budget_hit`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
@@ -37,6 +44,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.core.budget import Deadline, resolve
+from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.motion.ompl_options import SimplifyMethod
 from planner.post.acceptance import AcceptanceRule, Verdict
@@ -46,8 +55,13 @@ from planner.post.shortcut import ShortcutOptions, shortcut_path
 
 log = logging.getLogger(__name__)
 
-#: Shortest time budget (seconds) a stage gets, even when the run's deadline has passed.
-MIN_STAGE_BUDGET_S = 1e-3
+#: Share of the time left that the shortcut pass before the NLP may use (fraction; a cap: its
+#: rounds bound it first).
+PRE_NLP_SHARE = 0.2
+#: Share of the time left that the NLP stage may use; the polish gets the rest (fraction).
+NLP_SHARE = 0.85
+#: :attr:`SmoothReport.budget_hit` when a time limit or the deadline cut the work short.
+TIME_HIT = "time"
 
 
 class SmoothMethod(str, Enum):
@@ -79,7 +93,8 @@ class SmoothOptions:
     method
         Which stages run (:class:`SmoothMethod`).
     max_time_s
-        Overall wall-clock budget (seconds); each stage also has its own.
+        Overall wall-clock cap (seconds), also on the caller's deadline; each stage also has
+        its own cap. The counts in the stage options bound the work first.
     shortcut
         Options of the ``shortcut`` method.
     pre_nlp
@@ -121,13 +136,16 @@ class StageReport:
     name
         ``"shortcut"``, ``"nlp"``, ``"polish"`` or ``"ompl"``.
     cost_before, cost_after
-        Joints-metric cost of the path entering and leaving the stage (workspace units).
+        Cost of the path entering and leaving the stage in the problem's metric
+        (:attr:`SmoothReport.cost_metric`).
     time_s
         Wall-clock time of the stage (seconds).
     kept
         Whether the stage's result was kept (it passed the exact checks and was not longer).
     detail
         One line on what happened (iterations, repairs, why a result was rejected).
+    budget_hit
+        Whether a time limit or the deadline cut the stage short.
     """
 
     name: str
@@ -136,6 +154,7 @@ class StageReport:
     time_s: float
     kept: bool
     detail: str = ""
+    budget_hit: bool = False
 
     @property
     def gain(self) -> float:
@@ -151,8 +170,11 @@ class SmoothReport:
     ----------
     method
         The method run.
+    cost_metric
+        The metric of every cost here (the problem's): ``joints`` and ``ee`` in workspace units,
+        ``cspace`` in radians.
     cost_before, cost_after
-        Joints-metric cost of the input and of the output (workspace units).
+        Cost of the input and of the output in :attr:`cost_metric`.
     coverage_before, coverage_after
         Fraction of inspection points seen from the waypoints; ``None`` without points.
     goal_reached
@@ -163,9 +185,13 @@ class SmoothReport:
         Per-stage reports, in order.
     time_s
         Total wall-clock time (seconds).
+    budget_hit
+        ``"time"`` when a time limit or the deadline (or its cancellation) cut the work short,
+        else ``None`` (the counts alone decided: the seed fixes the result).
     """
 
     method: SmoothMethod
+    cost_metric: Metric
     cost_before: float
     cost_after: float
     coverage_before: float | None
@@ -175,6 +201,7 @@ class SmoothReport:
     waypoints_after: int
     stages: tuple[StageReport, ...]
     time_s: float
+    budget_hit: str | None = None
 
     @property
     def reduction(self) -> float:
@@ -194,6 +221,7 @@ class SmoothReport:
         the stage details, which quote solve times), so equal runs give equal dictionaries."""
         out: dict[str, Any] = {
             "method": self.method.value,
+            "cost_metric": self.cost_metric.value,
             "cost_before": self.cost_before,
             "cost_after": self.cost_after,
             "reduction": self.reduction,
@@ -204,6 +232,7 @@ class SmoothReport:
             "waypoints_after": self.waypoints_after,
             "stages": [{"name": s.name, "cost_before": s.cost_before, "cost_after": s.cost_after,
                         "kept": s.kept} for s in self.stages],
+            "budget_hit": self.budget_hit,
         }
         if timings:
             out["time_s"] = self.time_s
@@ -215,12 +244,13 @@ class SmoothReport:
 # ---------------------------------------------------------------------- the run
 @dataclass(frozen=True)
 class _Proposal:
-    """What a stage proposes: a path (or ``None``), one line on what it did, and the path's
-    verdict when the stage has judged it already."""
+    """What a stage proposes: a path (or ``None``), one line on what it did, the path's verdict
+    when the stage has judged it already, and whether a time limit cut the stage short."""
 
     path: np.ndarray | None
     detail: str
     verdict: Verdict | None = None
+    budget_hit: bool = False
 
 
 def _join(detail: str, note: str) -> str:
@@ -238,62 +268,64 @@ class _SmoothRun:
     """
 
     def __init__(self, problem: Problem, path: np.ndarray, options: SmoothOptions,
-                 rng: np.random.Generator, t0: float) -> None:
-        self.problem, self.options, self.rng, self.t0 = problem, options, rng, t0
-        self.deadline = t0 + options.max_time_s
+                 rng: np.random.Generator, deadline: Deadline | None) -> None:
+        self.problem, self.options, self.rng = problem, options, rng
+        self.t0 = time.perf_counter()
+        self.deadline = resolve(deadline, options.max_time_s)
         self.rule, verdict = AcceptanceRule.for_input(problem, path)
         if not verdict.ok:
             raise ValueError(f"cannot smooth an invalid path: {verdict.why}")
         self.input, self.input_report = path, verdict.report
         self.best, self.best_report = path, verdict.report
         self.stages: list[StageReport] = []
+        #: Whether a time limit or the deadline cut some work short.
+        self.hit = False
 
     def run(self) -> tuple[np.ndarray, SmoothReport]:
         """Run the method's stages and report."""
         if len(self.input) >= 2:
             self.run_stages(self.options.method)
         report = self.report()
-        log.info("smooth (%s): cost %.1f -> %.1f (%.0f %%) in %.2f s", report.method.value,
-                 report.cost_before, report.cost_after, 100.0 * report.reduction, report.time_s)
+        log.info("smooth (%s): %s cost %.1f -> %.1f (%.0f %%) in %.2f s%s", report.method.value,
+                 report.cost_metric.value, report.cost_before, report.cost_after,
+                 100.0 * report.reduction, report.time_s, " (time budget hit)" if self.hit else "")
         return self.best, report
 
     def run_stages(self, method: SmoothMethod) -> None:
-        """The stages of ``method``, in order; the polish runs only after a kept NLP result."""
+        """The stages of ``method``, in order, each on its share of the deadline; the polish runs
+        only after a kept NLP result."""
         o = self.options
         if method is SmoothMethod.SHORTCUT:
-            self.stage("shortcut", partial(self.shortcut, o.shortcut))
+            self.stage("shortcut", partial(self.shortcut, o.shortcut), self.deadline)
         if method is SmoothMethod.ALL:
-            self.stage("shortcut", partial(self.shortcut, o.pre_nlp))
-        nlp_kept = (method in (SmoothMethod.NLP, SmoothMethod.ALL) and self.time_left()
-                    and self.stage("nlp", self.nlp))
-        if nlp_kept and self.time_left():
-            self.stage("polish", partial(self.shortcut, o.polish))
+            self.stage("shortcut", partial(self.shortcut, o.pre_nlp), self.deadline.fraction(PRE_NLP_SHARE))
+        nlp_kept = (method in (SmoothMethod.NLP, SmoothMethod.ALL)
+                    and self.stage("nlp", self.nlp, self.deadline.fraction(NLP_SHARE)))
+        if nlp_kept:
+            self.stage("polish", partial(self.shortcut, o.polish), self.deadline)
         if method is SmoothMethod.OMPL:
-            self.stage("ompl", self.ompl)
+            self.stage("ompl", self.ompl, self.deadline)
 
-    def time_left(self) -> bool:
-        """Whether the run's deadline is still ahead."""
-        return time.perf_counter() < self.deadline
-
-    def budget(self, own_s: float) -> float:
-        """A stage's time budget (seconds): its own, cut to the time left, never below
-        :data:`MIN_STAGE_BUDGET_S`."""
-        return max(min(own_s, self.deadline - time.perf_counter()), MIN_STAGE_BUDGET_S)
-
-    def stage(self, name: str, propose: Callable[[np.ndarray], _Proposal]) -> bool:
-        """Run one stage on the best path, keep its result if acceptable and no longer, report it.
+    def stage(self, name: str, propose: Callable[[np.ndarray, Deadline], _Proposal],
+              share: Deadline) -> bool:
+        """Run one stage on the best path within ``share``, keep its result if acceptable and no
+        longer, report it. A stage whose share has expired is not started.
 
         Returns whether the result was kept.
         """
+        if share.expired():
+            self.hit = True
+            return False
         s0 = time.perf_counter()
         before = self.best_report.cost
         try:
-            proposal = propose(self.best)
+            proposal = propose(self.best, share)
         except RuntimeError as exc:          # a solver failure must not lose the path
             proposal = _Proposal(None, f"failed: {exc}")
         kept, detail = self.consider(proposal)
-        self.stages.append(StageReport(name, before, self.best_report.cost,
-                                       time.perf_counter() - s0, kept, detail))
+        self.hit = self.hit or proposal.budget_hit
+        self.stages.append(StageReport(name, before, self.best_report.cost, time.perf_counter() - s0,
+                                       kept, detail, proposal.budget_hit))
         return kept
 
     def consider(self, proposal: _Proposal) -> tuple[bool, str]:
@@ -314,23 +346,25 @@ class _SmoothRun:
         return True, proposal.detail
 
     # ------------------------------------------------------------------ stages
-    def shortcut(self, options: ShortcutOptions, path: np.ndarray) -> _Proposal:
-        """A shortcut pass with ``options``, its time budget cut to the run's."""
-        local = dataclasses.replace(options, max_time_s=self.budget(options.max_time_s))
-        out, st = shortcut_path(self.problem, path, local, self.rng)
-        return _Proposal(out, f"{st.rounds} rounds, {st.accepted} edits, {st.motions_checked} motions checked")
+    def shortcut(self, options: ShortcutOptions, path: np.ndarray, share: Deadline) -> _Proposal:
+        """A shortcut pass with ``options`` within ``share``."""
+        out, st = shortcut_path(self.problem, path, options, self.rng, deadline=share)
+        return _Proposal(out, f"{st.rounds} rounds, {st.accepted} edits, {st.motions_checked} motions checked",
+                         budget_hit=st.budget_hit)
 
-    def nlp(self, path: np.ndarray) -> _Proposal:
-        """The NLP stage (:func:`planner.post.nlp_stage.run_nlp_stage`)."""
-        result = run_nlp_stage(self.rule, path, self.options.nlp, self.deadline)
-        return _Proposal(result.path, result.detail, result.verdict)
+    def nlp(self, path: np.ndarray, share: Deadline) -> _Proposal:
+        """The NLP stage (:func:`planner.post.nlp_stage.run_nlp_stage`) within ``share``."""
+        result = run_nlp_stage(self.rule, path, self.options.nlp, share)
+        return _Proposal(result.path, result.detail, result.verdict, result.budget_hit)
 
-    def ompl(self, path: np.ndarray) -> _Proposal:
-        """OMPL's ``PathSimplifier`` (OMPL is imported here, only when this stage runs)."""
+    def ompl(self, path: np.ndarray, share: Deadline) -> _Proposal:
+        """OMPL's ``PathSimplifier`` (OMPL is imported here, only when this stage runs); its
+        time-bounded operations get ``ompl_time_s``, cut to ``share``."""
         from planner.motion.ompl_backend import simplify_ompl
 
         o = self.options
-        out = simplify_ompl(self.problem, path, o.ompl_method, self.budget(o.ompl_time_s), self.rng)
+        budget = min(o.ompl_time_s, share.remaining())
+        out = simplify_ompl(self.problem, path, o.ompl_method, budget, self.rng)
         return _Proposal(out, o.ompl_method.value)
 
     # ------------------------------------------------------------------ report
@@ -339,6 +373,7 @@ class _SmoothRun:
         before, after = self.input_report, self.best_report
         return SmoothReport(
             method=self.options.method,
+            cost_metric=self.problem.cost_metric,
             cost_before=before.cost,
             cost_after=after.cost,
             coverage_before=before.coverage,
@@ -348,32 +383,38 @@ class _SmoothRun:
             waypoints_after=len(self.best),
             stages=tuple(self.stages),
             time_s=time.perf_counter() - self.t0,
+            budget_hit=TIME_HIT if self.hit else None,
         )
 
 
 # ---------------------------------------------------------------------- entry point
 def smooth(problem: Problem, path: np.ndarray, options: SmoothOptions | None = None,
-           rng: np.random.Generator | None = None) -> tuple[np.ndarray, SmoothReport]:
+           rng: np.random.Generator | None = None,
+           deadline: Deadline | None = None) -> tuple[np.ndarray, SmoothReport]:
     """Shorten and smooth a valid path without losing validity, the goal, or coverage.
 
     Parameters
     ----------
     problem
-        The problem the path solves.
+        The problem the path solves; its cost metric is what every stage minimises.
     path
         Waypoints ``(N, n)`` (radians) of a valid path starting at the problem's start.
     options
         Method and per-stage options.
     rng
         Source of every random choice (shortcut candidates, OMPL's seed).
+    deadline
+        The caller's deadline (capped at ``options.max_time_s``). Every stage stops at its share
+        of it; after :meth:`~planner.core.budget.Deadline.cancel` the best accepted path so far
+        is returned at once.
 
     Returns
     -------
     path
         The new waypoints: valid, same start, the goal still reached (goal problems), every point
-        the input saw still seen, and no longer than the input (``joints`` metric).
+        the input saw still seen, and no longer than the input (the problem's metric).
     report
-        Costs, coverage, time and gain per stage.
+        Costs (in the problem's metric), coverage, time, gain per stage, and ``budget_hit``.
 
     Raises
     ------
@@ -382,9 +423,8 @@ def smooth(problem: Problem, path: np.ndarray, options: SmoothOptions | None = N
     """
     options = options if options is not None else SmoothOptions()
     rng = rng if rng is not None else np.random.default_rng()
-    t0 = time.perf_counter()
     path = problem.arm.check_config_shape(np.array(path, dtype=float))
-    return _SmoothRun(problem, path, options, rng, t0).run()
+    return _SmoothRun(problem, path, options, rng, deadline).run()
 
 
 __all__ = ["SmoothMethod", "SmoothOptions", "SmoothReport", "StageReport", "smooth"]

@@ -41,7 +41,8 @@ def viewing() -> tuple[Problem, np.ndarray]:
 def test_the_input_is_acceptable_and_fixes_what_must_be_seen(viewing):
     problem, path = viewing
     rule, verdict = AcceptanceRule.for_input(problem, path)
-    assert verdict.ok and verdict.report == check_path(problem, path)
+    check = check_path(problem, path)
+    assert verdict.ok and (verdict.report.cost, verdict.report.seen) == (check.cost, check.seen)
     assert rule.required.tolist() == [0]
     assert rule.required_mask.tolist() == [True]
 
