@@ -37,8 +37,6 @@ COVERAGE_TOLERANCE = 1e-9
 #: Share of the time left that planning may use when post-processing follows; post-processing
 #: gets the rest, plus whatever planning leaves unused (dimensionless).
 PLAN_SHARE = 0.7
-#: Shortest post-processing budget (seconds) when a deadline is nearly used up.
-MIN_POST_S = 0.05
 
 
 def default_kind(problem: Problem, coverage_given: bool = False) -> PlannerKind:
@@ -130,10 +128,7 @@ def post_process(problem: Problem, result: PlanResult, method: SmoothMethod, see
 
     options = SmoothOptions(method=method) if max_time_s is None else SmoothOptions(method=method,
                                                                                      max_time_s=max_time_s)
-    if deadline is not None:  # TODO(post deadline): hand the deadline itself down once smooth takes it
-        options = dataclasses.replace(options, max_time_s=max(MIN_POST_S, min(options.max_time_s,
-                                                                               deadline.remaining())))
-    path, report = smooth(problem, result.path, options, rng=np.random.default_rng(seed))
+    path, report = smooth(problem, result.path, options, rng=np.random.default_rng(seed), deadline=deadline)
     if not problem.n_points:
         return dataclasses.replace(result, path=path, cost=report.cost_after), report
     first = problem.visibility.first_seen(path)

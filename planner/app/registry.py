@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
-import inspect
 import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -36,8 +35,6 @@ from planner.motion.ompl_options import OmplPlanner
 Runner = Callable[..., PlanResult]
 #: Prefix of the kinds served by the OMPL backend.
 OMPL_PREFIX = "ompl:"
-#: Shortest planning budget (seconds) handed to a planner when the deadline is nearly used up.
-MIN_PLAN_S = 0.05
 
 
 @functools.cache
@@ -280,9 +277,4 @@ def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANN
     kind = planner_kind(kind)
     opts = make_options(kind, options)
     rng = np.random.default_rng(seed)
-    if deadline is None:
-        return kind.entry.runner(problem, opts, rng)
-    if "deadline" not in inspect.signature(kind.entry.runner).parameters:  # TODO(deadline): all planners
-        opts = dataclasses.replace(opts, max_time_s=max(MIN_PLAN_S, min(opts.max_time_s, deadline.remaining())))
-        return kind.entry.runner(problem, opts, rng)
     return kind.entry.runner(problem, opts, rng, deadline=deadline)

@@ -35,10 +35,12 @@ def test_process_age_counts_from_process_start() -> None:
 
 def test_command_deadline_counts_the_interpreter_start() -> None:
     assert command_deadline(None).remaining() == float("inf")
+    limit = 3600.0  # far longer than this test process has lived
     age_before = process_age_s()
-    d = command_deadline(10.0, reserve_s=1.0)
-    assert d.remaining() <= 9.0 - age_before + 0.05  # /proc counts in clock ticks (10 ms)
-    assert d.remaining() > 9.0 - process_age_s() - 1.0
+    d = command_deadline(limit, reserve_s=1.0)
+    age_after = process_age_s()
+    # /proc counts in clock ticks (10 ms)
+    assert limit - 1.0 - age_after - 0.05 <= d.remaining() <= limit - 1.0 - age_before + 0.05
 
 
 @pytest.mark.parametrize(("path", "why"), [
