@@ -4,23 +4,31 @@ The inspection RRT explores blindly and must revisit regions; this planner first
 to look (after Englot & Hover's redundant roadmaps with set cover and a tour), and has a valid
 best path from its first round on:
 
-1. **Candidates.** A large batch of uniform valid samples (batched visibility is cheap); later
-   rounds add more uniform samples, perturbations of the best route's viewpoints, and viewpoint
-   IK (:mod:`planner.inspection.viewpoint`) for the points no candidate sees yet, cheapest
-   first (the point nearest to a route viewpoint's camera, referenced to that viewpoint).
-2. **Route.** Which candidates to visit and in which order, as one optimisation in the scene's
+1. **Candidates.** Perturbations of the start and a batch of uniform valid samples (batched
+   visibility is cheap), then *frontier* samples: steps from the candidates the start can reach
+   toward uniform targets (an RRT's Voronoi bias), so the reachable set grows outward. Later
+   rounds add more of each, perturbations of the best route's viewpoints, and viewpoint IK
+   (:mod:`planner.inspection.viewpoint`) for the points no candidate sees yet, cheapest first
+   (the point nearest to a route viewpoint's camera, referenced to that viewpoint).
+2. **Legs.** A :class:`~planner.inspection.legs.LegPlanner` prices and joins legs.
+   :attr:`LegMode.AUTO` picks, from how many of the first uniform samples became candidates,
+   the candidate roadmap (:mod:`planner.inspection.roadmap`: true shortest-path costs, paths
+   valid by construction) for dense pools, or the direct motion / via / RRT-Connect planner
+   (:mod:`planner.inspection.legs`, straight-line estimates) for sparse ones.
+3. **Route.** Which candidates to visit and in which order, as one optimisation in the scene's
    cost metric (:mod:`planner.inspection.routing`, :class:`~planner.inspection.routing.RouteMethod`),
-   warm-started from the best route so far; leg costs come from the leg planner, replaced by
-   the true cost of every leg already connected.
-3. **Legs.** Consecutive viewpoints are joined by the leg planner
-   (:class:`~planner.inspection.legs.LegPlanner`; default: the direct motion, else
-   RRT-Connect). The path is built leg by leg and every prefix that beats the best path
-   becomes the best path, so a cancelled run returns what it had. A viewpoint that cannot be
-   reached is skipped and banned.
-4. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`) in short
-   slices (so a cancel is honoured quickly); kept when it lowers the cost in the scene's metric.
-5. **Anytime.** Rounds until ``max_iterations``, or ``improve_rounds`` rounds in a row without a
-   better path; every improvement goes into ``extra["progress"]``.
+   warm-started from the best route so far, over the candidates the start can reach. Leg costs
+   come from the leg planner, replaced by the true cost of every leg already planned; the
+   route's new legs are tried cheaply in one batch and the route is re-planned while some of
+   them fail (lazily, those legs priced :data:`LAZY_PENALTY` times their estimate).
+4. **Connect.** The path is built leg by leg and every prefix that beats the best path becomes
+   the best path, so a cancelled run returns what it had. A viewpoint that cannot be reached is
+   skipped (banned when a search for it failed).
+5. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`) of every
+   improving path, in short slices (a cancel is honoured quickly); kept when it lowers the cost
+   in the scene's metric.
+6. **Anytime.** Rounds until ``max_iterations``, or more than ``improve_rounds`` rounds in a
+   row without a better path; every improvement goes into ``extra["progress"]``.
 
 By default every stage is bounded by counts (samples, IK solves, routing moves, RRT-Connect
 iterations, shortcut rounds), so the seed alone decides the result; ``max_time_s`` and the
@@ -39,7 +47,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.core.budget import Deadline, resolve
-from planner.core.metrics import distance
+from planner.core.metrics import Metric, distance
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 from planner.inspection.cover import ViewpointPool
@@ -57,6 +65,10 @@ log = logging.getLogger(__name__)
 class LegMode(str, Enum):
     """The tour's leg planner when none is passed in."""
 
+    #: :attr:`ROADMAP` when at least :data:`AUTO_ROADMAP_RATE` of the first uniform samples became
+    #: candidates (a dense pool makes a cheap roadmap, and the straight-line estimates of a
+    #: cluttered, self-colliding arm are unreliable), else :attr:`DIRECT`.
+    AUTO = "auto"
     #: :class:`~planner.inspection.legs.DirectOrConnect`: straight-line estimates; the direct
     #: motion, a one-via detour, or RRT-Connect.
     DIRECT = "direct"
@@ -64,6 +76,10 @@ class LegMode(str, Enum):
     #: DirectOrConnect between its components.
     ROADMAP = "roadmap"
 
+
+#: Fraction of the first uniform samples that must become candidates for :attr:`LegMode.AUTO` to
+#: pick the roadmap (dimensionless): the iris-like scene has about 0.3, the room about 0.003.
+AUTO_ROADMAP_RATE = 0.05
 
 #: Name of this planner in results and path files.
 PLANNER_NAME = "viewpoint-tour"
@@ -117,6 +133,14 @@ class TourOptions:
     start_samples
         Perturbations of the start before the first round, at the scales
         :data:`START_SCALES` (short first legs; a start hugging an obstacle gets neighbours).
+    frontier_samples
+        Frontier samples per batch: steps from the candidates the start can reach toward
+        uniform targets (with :attr:`LegMode.ROADMAP` this grows the start's component like an
+        RRT).
+    frontier_sigma
+        Length of those steps (radians, cspace norm).
+    first_frontier_batches, frontier_batches
+        Frontier batches before the first route, and per later round.
     local_samples
         Perturbations of the best route's viewpoints per round.
     local_sigma
@@ -142,8 +166,9 @@ class TourOptions:
     roadmap_neighbours
         Nearest candidates every candidate is joined to (:attr:`LegMode.ROADMAP`).
     searches_per_round
-        Legs per round the leg planner may search for (RRT-Connect) when its cheap attempts fail;
-        a viewpoint whose search fails is banned, one left without a search is skipped.
+        Legs per round the leg planner may search for (RRT-Connect) when its cheap attempts fail
+        (a viewpoint whose search fails is banned, one left without a search is skipped), and
+        searches per round toward candidates the start cannot reach yet.
     connect_time_s, connect_iterations
         Time cap (seconds) and iteration budget of one RRT-Connect leg.
     leg_shortcut_rounds
@@ -166,19 +191,23 @@ class TourOptions:
     coverage: float | None = None
     improve_rounds: int = 1
     min_improvement: float = 0.02
-    first_samples: int = 2000
-    random_samples: int = 2000
+    first_samples: int = 300
+    random_samples: int = 300
     start_samples: int = 200
+    frontier_samples: int = 200
+    frontier_sigma: float = 0.4
+    first_frontier_batches: int = 6
+    frontier_batches: int = 2
     local_samples: int = 200
     local_sigma: float = 0.3
     ik_per_point: int = 1
     ik_per_round: int = 8
-    ik_from_round: int = 1
+    ik_from_round: int = 2
     route: RouteMethod = RouteMethod.COVER_SEARCH
     route_moves: int = 50
     lazy_rounds: int = 4
     tour_passes: int = 20
-    leg_mode: LegMode = LegMode.DIRECT
+    leg_mode: LegMode = LegMode.AUTO
     roadmap_neighbours: int = 6
     searches_per_round: int = 4
     connect_time_s: float = 1.0
@@ -197,6 +226,7 @@ class TourOptions:
         if self.coverage is not None and not 0.0 < self.coverage <= 1.0:
             raise ValueError(f"coverage must be in (0, 1], got {self.coverage}")
         for name in ("improve_rounds", "first_samples", "random_samples", "start_samples", "local_samples",
+                     "frontier_samples", "first_frontier_batches", "frontier_batches",
                      "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -205,8 +235,8 @@ class TourOptions:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
-        if not self.local_sigma >= 0.0:
-            raise ValueError(f"local_sigma must be >= 0 radians, got {self.local_sigma}")
+        if not (self.local_sigma >= 0.0 and self.frontier_sigma >= 0.0):
+            raise ValueError("local_sigma and frontier_sigma must be >= 0 radians")
         if not (self.smooth_time_s > 0 and self.smooth_slice_s > 0):
             raise ValueError("smooth_time_s and smooth_slice_s must be positive seconds")
         self.legs  # noqa: B018 (checks the leg options)
@@ -234,7 +264,7 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
         The caller's deadline (also capped at ``options.max_time_s``); cancelling it makes the
         run return its best path at once.
     legs
-        Leg planner; ``None``: :class:`~planner.inspection.legs.DirectOrConnect` on ``rng``.
+        Leg planner; ``None``: the one ``options.leg_mode`` names, on ``rng``.
 
     Returns
     -------
@@ -250,10 +280,6 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
     t0 = time.perf_counter()
     if problem.n_points == 0:
         return failed_result(problem, PLANNER_NAME, _jsonable(options), "the problem has no inspection points", t0)
-    if legs is None:
-        legs = DirectOrConnect(problem, options.legs, rng)
-        if options.leg_mode is LegMode.ROADMAP:
-            legs = RoadmapLegs(problem, legs, options.roadmap_neighbours)
     return _TourRun(problem, options, rng, t0, resolve(deadline, options.max_time_s), legs).solve()
 
 
@@ -343,13 +369,16 @@ class _TourRun:
     deadline
         The run's deadline (already capped at ``options.max_time_s``).
     legs
-        The leg planner.
+        The leg planner; ``None``: chosen by ``options.leg_mode`` after the first samples.
     """
 
     def __init__(self, problem: Problem, options: TourOptions, rng: np.random.Generator, t0: float,
-                 deadline: Deadline, legs: LegPlanner) -> None:
+                 deadline: Deadline, legs: LegPlanner | None) -> None:
         self.problem, self.options, self.rng, self.t0 = problem, options, rng, t0
-        self.deadline, self.legs = deadline, legs
+        self.deadline = deadline
+        self.legs: LegPlanner = legs if legs is not None else DirectOrConnect(problem, options.legs, rng)
+        self._choose_legs = legs is None
+        self.leg_mode = LegMode.DIRECT if legs is None else None
         self.arm, self.vis = problem.arm, problem.visibility
         self.n_pts = self.vis.n_points
         self.target_frac, self.needed_total = points_needed(problem, options.coverage)
@@ -403,7 +432,11 @@ class _TourRun:
         """The first candidates, then rounds until the counts, the stall limit or the deadline."""
         self._offer(self.start[None].copy(), self.pool.seen[0].copy())
         self._add_near_start()
+        before = len(self.pool)
         self._add_uniform(self.options.first_samples)
+        if self._choose_legs:
+            self._pick_legs((len(self.pool) - before) / max(1, self.options.first_samples))
+        self._add_frontier(self.options.first_frontier_batches)
         stall = 0
         while self.rounds < self.options.max_iterations and not self.expired():
             self.rounds += 1
@@ -412,6 +445,17 @@ class _TourRun:
                 break
             self._more_candidates()
         return self.finish()
+
+    def _pick_legs(self, rate: float) -> None:
+        """The leg planner of ``options.leg_mode``; ``rate`` is the fraction of the first uniform
+        samples that became candidates (for :attr:`LegMode.AUTO`)."""
+        mode = self.options.leg_mode
+        if mode is LegMode.AUTO:
+            mode = LegMode.ROADMAP if rate >= AUTO_ROADMAP_RATE else LegMode.DIRECT
+        if mode is LegMode.ROADMAP:
+            self.legs = RoadmapLegs(self.problem, self.legs, self.options.roadmap_neighbours)
+        self.leg_mode = mode
+        log.debug("legs: %s (%.3f of the first samples are candidates)", mode.value, rate)
 
     # ------------------------------------------------------------------ candidates
     def _add(self, qs: np.ndarray) -> int:
@@ -427,6 +471,21 @@ class _TourRun:
         if per:
             self._add(np.vstack([self.sampler.gaussian(self.start, sigma, per) for sigma in START_SCALES]))
 
+    def _add_frontier(self, batches: int) -> None:
+        """``batches`` batches of frontier samples, each added before the next is drawn: toward
+        every one of ``frontier_samples`` uniform targets, a step of ``frontier_sigma`` radians
+        (cspace norm) from the nearest candidate the start can reach (finite leg cost) — the
+        Voronoi bias of an RRT, so the reachable set grows outward."""
+        o = self.options
+        for _ in range(batches):
+            if not o.frontier_samples or o.frontier_sigma == 0.0 or self.expired():
+                return
+            allowed = self.pool.allowed()
+            reach = self.pool.configs[allowed[self._reachable(allowed)]]
+            targets = self.sampler.uniform(o.frontier_samples)
+            gap = distance(self.arm, targets[:, None, :], reach[None, :, :], Metric.CSPACE)
+            self._add(self.space.steer(reach[gap.argmin(axis=1)], targets, o.frontier_sigma))
+
     def _add_uniform(self, count: int) -> None:
         """``count`` uniform samples."""
         if count:
@@ -435,10 +494,12 @@ class _TourRun:
     def _more_candidates(self) -> None:
         """Candidates for the next round: IK for uncovered points, perturbations of the best
         route's viewpoints, uniform samples."""
+        self._bridge()
         if self.rounds >= self.options.ik_from_round:
             self._add_ik()
         self._add_local()
         self._add_uniform(self.options.random_samples)
+        self._add_frontier(self.options.frontier_batches)
 
     def _add_local(self) -> None:
         """Gaussian perturbations of the best route's viewpoints (the start too while the route
@@ -483,7 +544,7 @@ class _TourRun:
         path, visited, seen = self._connect_route(order)
         raw_cost = self.problem.path_cost(path)
         improved = self._offer(path, seen, raw_cost)
-        if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and self.coverage_final(seen)
+        if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and (improved or self.coverage_final(seen))
                 and not self.expired()):
             smoothed = self._smooth(path)
             if smoothed is not path:
@@ -542,10 +603,12 @@ class _TourRun:
         return any(seg is None for seg in segs)
 
     def _route_candidates(self) -> np.ndarray:
-        """The candidates of this round's routing (pool indices, the start first): all allowed ones,
-        or the :data:`ROUTE_MAX_CANDIDATES` best by points seen per unit of distance to the best
-        route plus the :data:`ROUTE_PER_POINT` best for every point."""
+        """The candidates of this round's routing (pool indices, the start first): the allowed ones
+        the start can reach (finite leg cost), all of them or the :data:`ROUTE_MAX_CANDIDATES`
+        best by points seen per unit of distance to the best route plus the
+        :data:`ROUTE_PER_POINT` best for every point."""
         allowed = self.pool.allowed()
+        allowed = allowed[self._reachable(allowed)]
         if len(allowed) <= ROUTE_MAX_CANDIDATES:
             return allowed
         route = np.asarray(self.route or [0], dtype=int)
@@ -562,6 +625,36 @@ class _TourRun:
             keep[top[has]] = True
             per_point[top, np.arange(seen.shape[1])] = -1.0
         return allowed[keep]
+
+    def _reachable(self, candidates: np.ndarray) -> np.ndarray:
+        """Which ``candidates`` (pool indices) the leg planner can reach from the start."""
+        configs = self.pool.configs
+        return np.isfinite(self.legs.costs(self.start[None], configs[candidates])[0])
+
+    def _bridge(self) -> None:
+        """Up to ``searches_per_round`` searches toward candidates the start cannot reach yet: the
+        one seeing the most points no reachable candidate sees, from its nearest reachable
+        candidate; a found leg joins them (a roadmap merges the two components), a failed one
+        bans the target."""
+        pool, configs = self.pool, self.pool.configs
+        for _ in range(self.options.searches_per_round):
+            allowed = pool.allowed()
+            reach = self._reachable(allowed)
+            if reach.all() or self.expired():
+                return
+            inside, outside = allowed[reach], allowed[~reach]
+            gain = (pool.seen[outside] & ~pool.seen[inside].any(axis=0)).sum(axis=1)
+            if gain.max() == 0:
+                return
+            target = int(outside[int(np.argmax(gain))])
+            gap = distance(self.arm, configs[inside], configs[target], self.problem.cost_metric)
+            source = int(inside[int(np.argmin(gap))])
+            self.connections += 1
+            seg = self.legs.connect(configs[source], configs[target], self.deadline.within(self.options.connect_time_s))
+            if seg is None:
+                pool.banned[target] = not self.expired()
+            else:
+                self.cache.put(source, target, seg, self.problem.path_cost(seg))
 
     def _route(self) -> list[int]:
         """The route of this round: pool indices, the start first."""
@@ -670,6 +763,7 @@ class _TourRun:
                  "candidates": len(self.pool), "connections": self.connections,
                  "rrt_connections": getattr(legs, "searched", None), "viewpoint_solves": self.ik_solves,
                  "route": self.options.route.value, "route_viewpoints": len(self.route) - 1,
+                 "legs": None if self.leg_mode is None else self.leg_mode.value,
                  "unseeable_points": unseeable, "target_coverage": self.target_frac,
                  "progress": self.log.to_list()}
         if self.time_hit or getattr(legs, "time_capped", 0):

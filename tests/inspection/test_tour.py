@@ -105,6 +105,7 @@ def test_an_expired_deadline_returns_the_start(room):
     assert check_path(room, res.path).valid and len(res.path) == 1
 
 
+@pytest.mark.slow
 def test_a_cspace_scene_gets_cspace_short_paths(room):
     """Over three seeds, the tour of the cspace-priced scene is shorter in cspace than the tour
     of the joints-priced scene (the router's own metric test is in test_routing.py)."""
@@ -129,6 +130,7 @@ def test_other_modes_give_valid_paths(room, kwargs):
     assert rep.coverage >= 0.9
 
 
+@pytest.mark.slow
 def test_partial_coverage(room):
     res = plan_viewpoint_tour(room, TourOptions(coverage=0.5, **SMALL), np.random.default_rng(2))
     assert res.solved
