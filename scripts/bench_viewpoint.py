@@ -10,7 +10,9 @@ Variants (``--variants``):
 
 ``new``          the default solver: SQP (CasADi sqpmethod, L-BFGS, DAQP), fallback to the best
                  verified start
-``old``          the issue-4 default: IPOPT, 100 iterations per start, no fallback
+``old``          the issue-4 settings in today's search: IPOPT, 100 iterations per start, no
+                 fallback (but the per-target cache and the reference shortcut)
+``issue4``       the solver of another git revision (``--old-from REV``), its default options
 ``ipopt``        IPOPT with the new search (fallback, reference shortcut)
 ``sqp-8``        the SQP with at most 8 iterations per start
 ``sqp-12``       the SQP with at most 12 iterations per start
@@ -34,6 +36,7 @@ Run from the repository root::
 
     python scripts/bench_viewpoint.py                       # room, course map_ip, iris_like: new vs old
     python scripts/bench_viewpoint.py --starts 5 --variants new gradient
+    python scripts/bench_viewpoint.py --variants new issue4 --old-from bc4a4eb   # against the code before
 
 Times are per solve, wall-clock and CPU (``time.process_time``); on a shared machine the CPU
 time is the fairer figure. ``seeable`` is the success rate over the points some variant saw
@@ -46,8 +49,12 @@ solve as JSON.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -73,6 +80,8 @@ ROOT = Path(__file__).resolve().parents[1]
 COURSE = ROOT.parent / "shared" / "course-maps"
 DEFAULT_PROBLEMS = (ROOT / "problems" / "room_inspection.json", COURSE / "map_ip.json",
                     ROOT / "problems" / "iris_like.json")
+#: The variant that runs another revision's solver (``--old-from``) with its default options.
+ISSUE4 = "issue4"
 #: The issue-4 defaults: IPOPT, 100 iterations per start, no fallback to a verified start.
 OLD = ViewpointOptions(method=NlpMethod.IPOPT, max_iter=100, fallback=False)
 
@@ -109,8 +118,31 @@ def random_starts(problem: Problem, count: int, rng: np.random.Generator) -> np.
     return np.concatenate(out)[:count]
 
 
+def load_old_solver(revision: str) -> type:
+    """The ``ViewpointSolver`` class of ``planner/inspection/viewpoint.py`` at a git revision
+    (imported from a temporary copy), for the ``issue4`` variant."""
+    source = subprocess.run(["git", "show", f"{revision}:planner/inspection/viewpoint.py"], cwd=ROOT,
+                            check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / "viewpoint_old.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("viewpoint_old", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module.ViewpointSolver
+
+
+def make_solver(problem: Problem, name: str, old_solver: type | None) -> Any:
+    """The solver of variant ``name`` (``issue4``: the old revision's class, default options)."""
+    if name == ISSUE4:
+        if old_solver is None:
+            raise SystemExit("the issue4 variant needs --old-from REVISION")
+        return old_solver(problem.arm, problem.world)
+    return ViewpointSolver(problem.arm, problem.world, VARIANTS[name])
+
+
 def bench_problem(path: Path, variants: list[str], n_starts: int, seed: int,
-                  max_points: int | None) -> list[dict[str, Any]]:
+                  max_points: int | None, old_solver: type | None = None) -> list[dict[str, Any]]:
     """Every variant on every (point, start) pair of one problem; one record per solve."""
     problem = load_problem(path)
     points = problem.inspection.points
@@ -118,9 +150,9 @@ def bench_problem(path: Path, variants: list[str], n_starts: int, seed: int,
     if max_points is not None and len(points) > max_points:
         chosen = np.unique(np.linspace(0, len(points) - 1, max_points).round().astype(int))
     starts = random_starts(problem, n_starts, np.random.default_rng(seed))
-    solvers: dict[str, ViewpointSolver] = {}
+    solvers: dict[str, Any] = {}
     for name in variants:
-        solvers[name] = ViewpointSolver(problem.arm, problem.world, VARIANTS[name])
+        solvers[name] = make_solver(problem, name, old_solver)
         print(f"  built {name:12s} in {solvers[name].build_time_s:6.2f} s "
               f"({solvers[name].n_variables} variables, {solvers[name].n_constraints} constraints)")
     records = []
@@ -141,7 +173,7 @@ def bench_problem(path: Path, variants: list[str], n_starts: int, seed: int,
                 moved = float(distance(problem.arm, q_ref, r.config, Metric.CSPACE)) if ok else None
                 records.append({"problem": problem.name, "variant": name, "point": i, "start": k,
                                 "success": ok, "claimed": r.success, "wall_s": wall, "cpu_s": cpu,
-                                "moved_rad": moved, "origin": r.origin if r.success else None,
+                                "moved_rad": moved, "origin": getattr(r, "origin", "nlp") if r.success else None,
                                 "iterations": r.iterations, "starts_used": r.starts_used,
                                 "build_s": solvers[name].build_time_s})
     return records
@@ -176,7 +208,7 @@ def summarise(records: list[dict[str, Any]], variants: list[str]) -> None:
               f"{rows[0]['build_s']:7.2f} {np.median(wall) / base_wall:9.2f}"
               + (f"  ({mismatch} claims differ from the re-check!)" if mismatch else ""))
         failed = sorted({r["point"] for r in rows if not r["success"]})
-        if failed and name in ("new", "old"):
+        if failed and name in ("new", "old", ISSUE4):
             print(f"{'':12s} failed points: {failed}")
 
 
@@ -187,13 +219,16 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=20, help="random valid starts per point (default 20)")
     parser.add_argument("--max-points", type=int, default=100,
                         help="at most this many points per problem, evenly spaced (default 100; 0: all)")
-    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=["new", "old"],
+    parser.add_argument("--old-from", metavar="REVISION",
+                        help="git revision whose viewpoint.py the issue4 variant runs (e.g. bc4a4eb)")
+    parser.add_argument("--variants", nargs="+", choices=[*VARIANTS, ISSUE4], default=["new", "old"],
                         help="variants to run, the first is the ratio's baseline (default: new old)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the starts (default 0)")
     parser.add_argument("--json", type=Path, help="also write every solve as JSON here")
     args = parser.parse_args()
     if args.starts < 1 or args.max_points < 0:
         parser.error("--starts must be >= 1 and --max-points >= 0")
+    old_solver = load_old_solver(args.old_from) if args.old_from else None
     all_records = []
     print("load average (1, 5, 15 min): " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
     for path in args.problems:
@@ -201,7 +236,8 @@ def main() -> None:
             print(f"skipping {path}: not found")
             continue
         print(f"{path.name}: {args.starts} starts per point, OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']}")
-        records = bench_problem(path, args.variants, args.starts, args.seed, args.max_points or None)
+        records = bench_problem(path, args.variants, args.starts, args.seed, args.max_points or None,
+                                old_solver)
         summarise(records, args.variants)
         all_records += records
     print("load average (1, 5, 15 min): " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
