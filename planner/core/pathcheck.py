@@ -163,17 +163,24 @@ def check_path(problem: Problem, configs: np.ndarray, *, reference: bool = False
     problem
         The problem (arm, world, start, goal, points, motion resolution).
     configs
-        Waypoints ``(N, n)`` (radians). An empty path gives an invalid report.
+        Waypoints ``(N, n)`` (radians, finite). An empty path gives an invalid report.
     reference
         Use the plain shapely reference code for everything (see the module docstring): slow,
         for tests and certification.
     first_only
         Stop at the first problem (cheap acceptance checks): :attr:`PathReport.issues` then
         holds at most one issue and motions are not checked when a waypoint is invalid.
+
+    Raises
+    ------
+    ValueError
+        ``configs`` is not ``(N, n)`` or holds a non-finite value.
     """
     configs = np.asarray(configs, dtype=float)
     if configs.ndim != 2 or configs.shape[1] != problem.arm.n_joints:
         raise ValueError(f"expected waypoints of shape (N, {problem.arm.n_joints}), got {configs.shape}")
+    if not np.isfinite(configs).all():
+        raise ValueError("waypoints must be finite")
     run = _Check(problem, configs, reference, first_only)
     if len(configs) == 0:
         run.add(PathIssue(IssueKind.EMPTY, "the path is empty"))

@@ -205,8 +205,8 @@ def state_issue(arm: Arm, world: World, q: Sequence[float]) -> StateIssue | None
         for j in range(i + 2, len(segs)):
             if segs[i].intersects(segs[j]):
                 return StateIssue(IssueKind.SELF_CONTACT, f"links {i} and {j} collide", links=(i, j))
-    for k, poly in enumerate(_polygons(world)):
-        for j, seg in enumerate(segs):
+    for j, seg in enumerate(segs):  # link by link, like ArmValidity.first_problem
+        for k, poly in enumerate(_polygons(world)):
             if seg.intersects(poly):
                 return StateIssue(IssueKind.OBSTACLE, f"link {j} touches obstacle {k}", joint=j, obstacle=k)
     return None

@@ -26,6 +26,10 @@ MAX_INPUT_BYTES = 64 * 1024 * 1024
 #: Deepest nesting of JSON arrays and objects accepted (problem files need 5 levels).
 MAX_DEPTH = 32
 
+#: Largest joint or heading angle accepted in a file (radians, in magnitude). Beyond it an angle
+#: is a unit mistake, and sums of such angles overflow to infinity in forward kinematics.
+MAX_ANGLE_RAD = 1e6
+
 #: Longest integer literal parsed (digits); a double holds at most 309 integer digits, and Python
 #: refuses to parse integers of more than 4300 digits.
 MAX_INT_DIGITS = 320

@@ -22,7 +22,7 @@ import numpy as np
 
 from planner.files.atomic import json_ready
 from planner.files.errors import InputError
-from planner.files.json_input import decode_text, parse_json, read_input_bytes
+from planner.files.json_input import MAX_ANGLE_RAD, decode_text, parse_json, read_input_bytes
 
 if TYPE_CHECKING:
     from planner.core.result import PlanResult
@@ -40,7 +40,8 @@ def read_path(path: str | Path, n_joints: int) -> np.ndarray:
     ------
     InputError
         Unreadable, too large or non-UTF-8 file, unknown content, not strict JSON (see
-        :mod:`planner.files.json_input`), non-finite values, wrong arity or an empty path.
+        :mod:`planner.files.json_input`), non-finite values, angles beyond
+        :data:`~planner.files.json_input.MAX_ANGLE_RAD`, wrong arity or an empty path.
     """
     path = Path(path)
     return path_from_bytes(read_input_bytes(path), n_joints, source=str(path), npy=path.suffix.lower() == ".npy")
@@ -123,6 +124,10 @@ def _check(src: str, field: str, arr: np.ndarray, n_joints: int) -> np.ndarray:
         raise InputError(src, field, "the path is empty")
     if not np.isfinite(arr).all():
         raise InputError(src, field, "values must be finite")
+    if np.abs(arr).max() > MAX_ANGLE_RAD:
+        row = int(np.nonzero(np.abs(arr).max(axis=1) > MAX_ANGLE_RAD)[0][0])
+        raise InputError(src, f"{field}[{row}]",
+                         f"angle out of range (at most {MAX_ANGLE_RAD:g} rad in magnitude)")
     return arr
 
 

@@ -27,7 +27,7 @@ from planner.core.problem import DEFAULT_GOAL_TOLERANCE, Goal, Inspection, Probl
 from planner.core.validity import ArmValidity
 from planner.core.world import World, open_ring
 from planner.files.errors import InputError
-from planner.files.json_input import decode_text, parse_json, read_input_bytes
+from planner.files.json_input import MAX_ANGLE_RAD, decode_text, parse_json, read_input_bytes
 
 
 # ---------------------------------------------------------------------- field readers
@@ -49,6 +49,13 @@ class _Reader:
             raise self.fail(name, "number too large (not a finite double)") from None
         if not math.isfinite(out):
             raise self.fail(name, f"must be finite, got {value}")
+        return out
+
+    def angle(self, value: Any, name: str) -> float:
+        """A number that is an angle (radians): at most :data:`MAX_ANGLE_RAD` in magnitude."""
+        out = self.number(value, name)
+        if abs(out) > MAX_ANGLE_RAD:
+            raise self.fail(name, f"angle {out:.6g} rad is out of range (at most {MAX_ANGLE_RAD:g} in magnitude)")
         return out
 
     def vector(self, value: Any, name: str, length: int | None = None) -> np.ndarray:
@@ -265,7 +272,7 @@ def _arm(r: _Reader, value: Any) -> Arm:
         if v <= 0:
             raise r.fail(f"robot.links[{i}]", f"link length must be positive, got {v:g}")
     base = r.vector(d.get("base", [0.0, 0.0]), "robot.base", 2)
-    base_angle = r.number(d.get("base_angle", 0.0), "robot.base_angle")
+    base_angle = r.angle(d.get("base_angle", 0.0), "robot.base_angle")
     fov = r.number(d.get("fov", COURSE_FOV), "robot.fov")
     if not 0 < fov <= 2 * math.pi:
         raise r.fail("robot.fov", f"must be in (0, 2*pi] radians, got {fov:g}")
@@ -299,7 +306,10 @@ def _arm(r: _Reader, value: Any) -> Arm:
 def _config(r: _Reader, value: Any, name: str, arm: Arm) -> np.ndarray:
     if isinstance(value, list) and len(value) != arm.n_joints:
         raise r.fail(name, f"expected {arm.n_joints} joint angles (one per link), got {len(value)}")
-    return r.vector(value, name, arm.n_joints)
+    q = r.vector(value, name, arm.n_joints)
+    for i, v in enumerate(q):
+        r.angle(v, f"{name}[{i}]")
+    return q
 
 
 def _goal_from_config(r: _Reader, arm: Arm, world: World, q: np.ndarray, name: str,

@@ -52,6 +52,10 @@ HOSTILE_PROBLEMS: list[tuple[str, Callable[[Path], None], str]] = [
     ("integer too large for a double", lambda p: p.write_bytes(_with_tolerance("1" + "0" * 310)),
      "goal.tolerance: number too large"),
     ("duplicate key", lambda p: p.write_bytes(_with_tolerance("2.0, \"tolerance\": 3.0")), "duplicate key"),
+    # finite angles whose sum overflows forward kinematics to infinity (found by the fuzz test)
+    ("huge start angles", lambda p: p.write_text(json.dumps({**json.loads(_room_text()),
+                                                             "start": [0, 1e308, 1e308, 1e308]})),
+     "start[1]: angle 1e+308 rad is out of range"),
 ]
 
 
@@ -89,6 +93,7 @@ HOSTILE_PATHS: list[tuple[str, Callable[[Path], None], str]] = [
     ("float overflow", lambda p: p.write_text("[[1e999, 0, 0, 0]]"), "[0]: values must be finite"),
     ("integer overflow", lambda p: p.write_text("[[1" + "0" * 400 + ", 0, 0, 0]]"), "overflows"),
     ("duplicate key", lambda p: p.write_text('{"configs": [[0, 0, 0, 0]], "configs": []}'), "duplicate key"),
+    ("huge angles", lambda p: p.write_text("[[0.78, 1e308, 1e308, 0]]"), "[0]: angle out of range"),
 ]
 
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from planner.core import reference
 from planner.core.metrics import Metric, path_cost
 from planner.core.pathcheck import IssueKind, PathReport, check_path
 from planner.core.problem import Problem
@@ -75,11 +76,17 @@ def test_path_must_start_at_the_start(room_motion: Problem) -> None:
 
 def test_coverage_is_reported(room_inspection: Problem) -> None:
     q = np.random.default_rng(0).uniform(-math.pi, math.pi, size=(400, 4))
-    report = check_path(room_inspection, np.vstack([room_inspection.start, q]))
-    seen = room_inspection.visibility.seen(np.vstack([room_inspection.start, q])).any(axis=0)
-    assert report.seen == np.nonzero(seen)[0].tolist()
-    assert report.coverage == pytest.approx(seen.mean())
+    path = np.vstack([room_inspection.start, q])
+    report = check_path(room_inspection, path)
+    # against the plain shapely visibility, not the Visibility code check_path is built on
+    arm, world, points = room_inspection.arm, room_inspection.world, room_inspection.inspection.points
+    expect = [i for i, p in enumerate(points) if any(reference.sees(arm, world, row, p) for row in path)]
+    assert 0 < len(expect) < len(points)
+    assert report.seen == expect
+    assert report.coverage == pytest.approx(len(expect) / len(points))
     assert report.goal_reached is None
+    ref = check_path(room_inspection, path, reference=True)
+    assert ref.seen == expect and ref.coverage == report.coverage
 
 
 def test_report_dict_fields(room_inspection: Problem) -> None:
@@ -129,6 +136,8 @@ def test_empty_path_is_an_invalid_report(room_motion: Problem, room_inspection: 
 def test_wrong_arity_is_a_value_error(room_motion: Problem) -> None:
     with pytest.raises(ValueError, match="shape"):
         check_path(room_motion, np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="finite"):
+        check_path(room_motion, np.array([room_motion.start, [0.0, math.nan, 0.0, 0.0]]))
 
 
 def test_first_only_stops_at_the_first_problem(room_motion: Problem) -> None:
