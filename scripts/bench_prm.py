@@ -7,7 +7,8 @@ Parts (all in one process, sequentially, so the timings share the machine's load
   roadmap build included), ``rrt-connect`` and ``ompl:RRTConnect``, each one
   :func:`planner.app.pipeline.plan` call without post-processing, re-checked by the independent
   checker (a run counts as a success when ``Outcome.success``). Median and maximum planning time
-  (``result.time_s``), success count, median cost, and the median-time ratio of each baseline to
+  (``result.time_s``, wall clock), the same for the process CPU time of the call (robust to a
+  loaded machine), success count, median cost, and the median-time ratio of each baseline to
   ``prm``.
 * ``room`` — ``prm`` and ``rrt-connect`` on ``problems/room_motion.json``.
 * ``multi`` — one roadmap per map (built once, not timed), then ``--pairs`` random valid
@@ -61,14 +62,17 @@ def cluttered_maps() -> list[Path]:
 
 def run_setting(problem: Problem, kind: str, seeds: int) -> dict[str, Any]:
     """``seeds`` pipeline runs of ``kind``: time, success and cost figures."""
-    times, costs, ok = [], [], 0
+    times, cpu, costs, ok = [], [], [], 0
     for seed in range(seeds):
+        c0 = time.process_time()
         out = plan(problem, kind, {"max_time_s": TIME_LIMIT}, seed=seed, post=None)
+        cpu.append(time.process_time() - c0)
         times.append(out.result.time_s)
         if out.success:
             ok += 1
             costs.append(out.check.cost)
     return {"kind": kind, "runs": seeds, "solved": ok, "median_s": statistics.median(times), "max_s": max(times),
+            "cpu_median_s": statistics.median(cpu), "cpu_max_s": max(cpu),
             "median_cost": statistics.median(costs) if costs else None}
 
 
@@ -77,8 +81,9 @@ def compare(problem: Problem, kinds: list[str], seeds: int) -> list[dict[str, An
     base = rows[0]["median_s"]
     for row in rows:
         row["ratio_to_prm"] = row["median_s"] / base
-        log.info("  %-16s %3d/%d solved  median %.3f s  max %.3f s  x%.1f of prm  cost %s", row["kind"],
-                 row["solved"], row["runs"], row["median_s"], row["max_s"], row["ratio_to_prm"],
+        log.info("  %-16s %3d/%d solved  median %.3f s  max %.3f s  x%.1f of prm  (CPU median %.3f s, max %.3f s)"
+                 "  cost %s", row["kind"], row["solved"], row["runs"], row["median_s"], row["max_s"],
+                 row["ratio_to_prm"], row["cpu_median_s"], row["cpu_max_s"],
                  f"{row['median_cost']:.0f}" if row["median_cost"] is not None else "-")
     return rows
 

@@ -230,6 +230,11 @@ def _check(graph: LazyGraph, edges: np.ndarray, forward: np.ndarray, tests: Edge
     return _test(graph, edges, forward, (UNKNOWN, SCREENED), tests.certify, stats, certify=True)
 
 
+def prescreen(graph: LazyGraph, edges: np.ndarray, tests: EdgeTests, stats: LazyStats) -> None:
+    """Screen the unknown ``edges`` (each from its first node to its second) in one call."""
+    _test(graph, edges, np.ones(len(edges), dtype=bool), (UNKNOWN,), tests.screen, stats, certify=False)
+
+
 def certify_path(graph: LazyGraph, path: np.ndarray, tests: EdgeTests, stats: LazyStats) -> bool:
     """Certify the edges of node ``path`` (all of them certified one way) in the direction the
     path takes where that is not certified yet (ONE call, usually empty). Returns whether the
@@ -250,12 +255,13 @@ def certify_path(graph: LazyGraph, path: np.ndarray, tests: EdgeTests, stats: La
 
 
 def lazy_shortest(graph: LazyGraph, source: int, targets: np.ndarray, tests: EdgeTests,
-                  max_searches: int, deadline: Deadline, stats: LazyStats) -> np.ndarray | None:
+                  max_searches: int, deadline: Deadline, stats: LazyStats,
+                  screen_around: bool = True) -> np.ndarray | None:
     """Shortest path of valid edges from ``source`` to the nearest of ``targets``, lazily.
 
     Returns the node path (``source`` first; every motion certified in the path's direction), or
     ``None`` when no path is left, after ``max_searches`` Dijkstra searches, or when ``deadline``
-    expires.
+    expires. ``screen_around``: the screen also takes every unknown edge at the path's nodes.
     """
     targets = np.asarray(targets, dtype=np.int64)
     for _ in range(max_searches):
@@ -267,7 +273,8 @@ def lazy_shortest(graph: LazyGraph, source: int, targets: np.ndarray, tests: Edg
         if not np.isfinite(dist[0, best]):
             return None
         path = walk(pred[0], best)
-        if _check(graph, *graph.edges_of(path), tests, stats, path) and certify_path(graph, path, tests, stats):
+        around = path if screen_around else None
+        if _check(graph, *graph.edges_of(path), tests, stats, around) and certify_path(graph, path, tests, stats):
             return path
     return None
 

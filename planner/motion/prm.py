@@ -16,7 +16,9 @@ alone decides the result; ``max_time_s`` and the caller's deadline are caps.
 from __future__ import annotations
 
 import logging
+import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +36,9 @@ log = logging.getLogger(__name__)
 #: Name of this planner in results and path files.
 PLANNER_NAME = "prm"
 #: Default growth rounds (roadmap batches).
-DEFAULT_ROUNDS = 20
+DEFAULT_ROUNDS = 12
+#: Largest batch, as a multiple of the first (geometric growth stops growing there).
+MAX_BATCH_SCALE = 64.0
 
 
 @dataclass(frozen=True)
@@ -62,12 +66,21 @@ class PrmOptions:
         Standard deviation of the bridge test's offsets (radians per joint).
     focus_std
         Standard deviation of the focus samples' offsets (radians per joint).
+    growth
+        Batch ``r`` (from 0) has ``min(growth ** r, MAX_BATCH_SCALE)`` times the counts above
+        (``growth >= 1``): a small first roadmap for an easy query, geometrically larger ones
+        when it fails.
     neighbours
         Nearest neighbours each node (and the start and the goal states) is connected to.
     max_draws
         Raw draws per wanted node before a sampler gives up (a count).
     max_searches
         Dijkstra searches (each followed by one batched edge check) per query.
+    screen_resolution
+        Spacing (workspace units of displacement bound) of the cheap state screen an edge passes
+        before it is certified; ``None``: the motion checker's resolution.
+    screen_around
+        The screen of a candidate path also takes every unknown edge at its nodes.
     metric
         Planning metric of the neighbours and edge weights; ``None``: the problem's cost metric.
     goal_mode
@@ -79,25 +92,30 @@ class PrmOptions:
 
     max_time_s: float = 10.0
     max_iterations: int = DEFAULT_ROUNDS
-    samples: int = 400
-    gaussian: int = 200
-    bridge: int = 50
+    samples: int = 200
+    gaussian: int = 100
+    bridge: int = 20
     focus: int = 100
     gaussian_std: float = 0.15
     bridge_std: float = 0.5
     focus_std: float = 0.3
+    growth: float = 2.0
     neighbours: int = 10
     max_draws: int = 200
     max_searches: int = 500
+    screen_resolution: float | None = None
+    screen_around: bool = True
     metric: Metric | None = None
     goal_mode: GoalMode = GoalMode.POSITION
-    ik_solutions: int = 8
+    ik_solutions: int = 4
 
     def __post_init__(self) -> None:
         check_budgets(self.max_time_s, self.max_iterations)
         if self.metric is not None:
             object.__setattr__(self, "metric", Metric(self.metric))
         object.__setattr__(self, "goal_mode", GoalMode(self.goal_mode))
+        if not (self.growth >= 1.0 and math.isfinite(self.growth)):
+            raise ValueError(f"growth must be a finite factor >= 1, got {self.growth}")
         if self.ik_solutions < 1:
             raise ValueError(f"ik_solutions must be >= 1, got {self.ik_solutions}")
         self.roadmap_options(Metric.JOINTS)  # the roadmap options check the rest
@@ -107,7 +125,8 @@ class PrmOptions:
         return RoadmapOptions(samples=self.samples, gaussian=self.gaussian, bridge=self.bridge, focus=self.focus,
                               gaussian_std=self.gaussian_std, bridge_std=self.bridge_std, focus_std=self.focus_std,
                               neighbours=self.neighbours, max_draws=self.max_draws,
-                              max_searches=self.max_searches, metric=metric)
+                              max_searches=self.max_searches, screen_resolution=self.screen_resolution,
+                              screen_around=self.screen_around, metric=metric)
 
 
 def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,
@@ -144,6 +163,17 @@ def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random
     if roadmap is None:
         roadmap = Roadmap(problem, options.roadmap_options(options.metric or problem.cost_metric), rng)
     return _PrmRun(problem, options, goal, roadmap, t0, resolve(deadline, options.max_time_s)).solve()
+
+
+def runner_with(roadmap: Roadmap) -> Callable[..., PlanResult]:
+    """A registry-style runner ``(problem, options, rng, deadline=None) -> PlanResult`` that plans on
+    ``roadmap`` (e.g. one read with :func:`planner.motion.roadmap.load_roadmap`)."""
+
+    def run(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,
+            deadline: Deadline | None = None) -> PlanResult:
+        return plan_prm(problem, options, rng, deadline, roadmap=roadmap)
+
+    return run
 
 
 class _PrmRun:
@@ -198,5 +228,6 @@ class _PrmRun:
                                    time_hit=True)
             if self.rounds >= self.options.max_iterations:
                 return self.finish(Status.TIMEOUT, f"growth budget ({self.options.max_iterations} rounds) used up")
-            self.roadmap.grow(self.deadline, focus=np.vstack((self.start, self.goal.configs)))
+            self.roadmap.grow(self.deadline, focus=np.vstack((self.start, self.goal.configs)),
+                              scale=min(self.options.growth ** self.rounds, MAX_BATCH_SCALE))
             self.rounds += 1

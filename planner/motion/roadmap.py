@@ -54,6 +54,7 @@ from planner.motion.lazy_graph import (
     LazyStats,
     lazy_all_pairs,
     lazy_shortest,
+    prescreen,
     walk,
 )
 from planner.motion.neighbours import MetricKeys, NeighbourIndex
@@ -107,6 +108,9 @@ class RoadmapOptions:
         displacement bound are screened with the cheap state check (one call per search round);
         ``None``: the motion checker's resolution (the screen then tests exactly the states the
         certified check starts from).
+    screen_around
+        The screen of a candidate path also takes every unknown edge at its nodes (one call
+        either way; spares later searches the invalid edges next to the path).
     metric
         The planning metric (neighbours and edge weights).
     """
@@ -122,6 +126,7 @@ class RoadmapOptions:
     max_draws: int = 200
     max_searches: int = 500
     screen_resolution: float | None = None
+    screen_around: bool = True
     metric: Metric = Metric.JOINTS
 
     def __post_init__(self) -> None:
@@ -224,21 +229,22 @@ class Roadmap:
         return self.options.metric
 
     # ------------------------------------------------------------------ growth
-    def grow(self, deadline: Deadline | None = None, focus: np.ndarray | None = None) -> int:
+    def grow(self, deadline: Deadline | None = None, focus: np.ndarray | None = None, scale: float = 1.0) -> int:
         """Add one batch of nodes and connect them to their nearest neighbours; returns the count added.
 
         ``focus`` (states ``(F, n)``, e.g. a query's start and goal states) adds ``options.focus``
-        nodes drawn around them (``options.focus_std``).
+        nodes drawn around them (``options.focus_std``). ``scale`` multiplies every count of the batch.
         """
         o = self.options
         sampler = NodeSampler(self.space, self.problem.validity, self.rng, deadline)
-        new = [sampler.uniform(o.samples, o.samples * o.max_draws)]
-        if o.focus and focus is not None and len(focus):
-            new.append(sampler.around(focus, o.focus, o.focus_std, o.focus * o.max_draws))
-        if o.gaussian:
-            new.append(sampler.gaussian(o.gaussian, o.gaussian_std, o.gaussian * o.max_draws))
-        if o.bridge:
-            new.append(sampler.bridge(o.bridge, o.bridge_std, o.bridge * o.max_draws))
+        count = {name: round(getattr(o, name) * scale) for name in ("samples", "focus", "gaussian", "bridge")}
+        new = [sampler.uniform(count["samples"], count["samples"] * o.max_draws)]
+        if count["focus"] and focus is not None and len(focus):
+            new.append(sampler.around(focus, count["focus"], o.focus_std, count["focus"] * o.max_draws))
+        if count["gaussian"]:
+            new.append(sampler.gaussian(count["gaussian"], o.gaussian_std, count["gaussian"] * o.max_draws))
+        if count["bridge"]:
+            new.append(sampler.bridge(count["bridge"], o.bridge_std, count["bridge"] * o.max_draws))
         added = np.vstack(new)
         first = len(self.nodes)
         self.nodes = np.vstack((self.nodes, added))
@@ -335,13 +341,18 @@ class Roadmap:
 
         def screen(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
             a, b = ends(edges, forward)
-            m = np.ceil(motion.displacement_bound(a, b) / resolution).astype(np.int64) - 1
-            m = np.maximum(m, 0)
-            owner = np.repeat(np.arange(len(a)), m)
-            first = np.concatenate(([0], np.cumsum(m)[:-1]))
-            t = (np.arange(len(owner)) - first[owner] + 1) / (m[owner] + 1)
             ok = ~folds(self.problem.arm, a, b)
+            # midpoints first (most failing edges fail there), then every screen state of the rest
+            mid = np.flatnonzero(ok)
+            if len(mid):
+                ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
+            live = np.flatnonzero(ok)
+            m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
+            owner = np.repeat(live, m)
             if len(owner):
+                first = np.concatenate(([0], np.cumsum(m)[:-1]))
+                local = np.arange(len(owner)) - np.repeat(first, m)
+                t = (local + 1) / (np.repeat(m, m) + 1)
                 np.logical_and.at(ok, owner, validity.is_valid(space.interpolate(a[owner], b[owner], t)))
             return ok
 
@@ -385,8 +396,11 @@ class Roadmap:
         if goal_test is not None and n:
             targets = np.concatenate((targets, np.flatnonzero(goal_test(self.nodes))))
         stats = LazyStats()
-        nodes = lazy_shortest(graph, n, targets, self._tests(graph, states), self.options.max_searches,
-                              deadline, stats)
+        tests = self._tests(graph, states)
+        # the query's own edges are all new: screen them in one call before the first search
+        prescreen(graph, np.arange(len(self.pairs), len(graph.pairs)), tests, stats)
+        nodes = lazy_shortest(graph, n, targets, tests, self.options.max_searches, deadline, stats,
+                              self.options.screen_around)
         self._learn(graph)
         self._count(stats)
         if nodes is None:
@@ -397,6 +411,7 @@ class Roadmap:
     def _count(self, stats: LazyStats) -> None:
         self.stats.searches += stats.searches
         self.stats.edges_checked += stats.edges_checked
+        self.stats.edges_screened += stats.edges_screened
         self.stats.edges_invalid += stats.edges_invalid
 
     def connect(self, a: np.ndarray, b: np.ndarray, deadline: Deadline | None = None) -> np.ndarray | None:

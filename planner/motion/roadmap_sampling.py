@@ -61,8 +61,8 @@ class NodeSampler:
         arm's draws are dropped after one cosine and sine.
         """
         q = np.asarray(q, dtype=float)
-        alive = np.flatnonzero(((self._base >= self._lo) & (self._base <= self._hi)).all()
-                               * np.ones(len(q), dtype=bool))
+        base_inside = bool(((self._base >= self._lo) & (self._base <= self._hi)).all())
+        alive = np.arange(len(q) if base_inside else 0)
         x = np.full(len(alive), self._base[0])
         y = np.full(len(alive), self._base[1])
         th = np.full(len(alive), self.arm.base_angle)

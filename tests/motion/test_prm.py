@@ -33,7 +33,7 @@ from planner.motion.neighbours import MetricKeys, NeighbourIndex
 from planner.motion.prm import PrmOptions, plan_prm
 
 #: Small batches keep the tests quick; growth rounds (a count) bound every run.
-SMALL = {"samples": 300, "gaussian": 150, "bridge": 30, "max_time_s": math.inf, "max_iterations": 30}
+SMALL = {"samples": 300, "gaussian": 150, "bridge": 30, "growth": 1.0, "max_time_s": math.inf, "max_iterations": 30}
 CLUTTERED = ("cluttered_motion", "cluttered_pocket_1", "cluttered_pocket_2")
 
 
@@ -108,8 +108,13 @@ def test_registry_row_and_cspace_metric(cluttered_motion: Problem) -> None:
     assert default.extra["metric"] == cluttered_motion.cost_metric.value
 
 
-@pytest.mark.parametrize("bad", [{"samples": -1}, {"neighbours": 0}, {"gaussian_std": 0.0}, {"max_iterations": 0},
-                                 {"ik_solutions": 0}, {"samples": 0, "gaussian": 0, "bridge": 0},
+def test_default_options_solve_with_growing_batches(cluttered_motion: Problem) -> None:
+    result = plan_prm(cluttered_motion, PrmOptions(max_time_s=math.inf), np.random.default_rng(0))
+    assert_solution(cluttered_motion, result)
+
+
+@pytest.mark.parametrize("bad", [{"samples": -1}, {"growth": 0.5}, {"neighbours": 0}, {"gaussian_std": 0.0},
+                                 {"max_iterations": 0}, {"ik_solutions": 0}, {"samples": 0, "gaussian": 0, "bridge": 0},
                                  {"max_searches": 0}, {"metric": "nope"}])
 def test_bad_options_raise(bad: dict) -> None:
     with pytest.raises(ValueError):
@@ -215,3 +220,18 @@ def test_extended_layout_equals_a_fresh_one() -> None:
     assert np.array_equal(grown.indptr, fresh.indptr)
     assert np.array_equal(grown.indices, fresh.indices)
     assert np.array_equal(grown.entry_edge, fresh.entry_edge)
+
+
+def test_planning_on_a_saved_roadmap(tmp_path, cluttered_motion: Problem) -> None:
+    from planner.motion.prm import runner_with
+    from planner.motion.roadmap import Roadmap, RoadmapOptions, load_roadmap
+
+    built = Roadmap.build(cluttered_motion, RoadmapOptions(samples=300, gaussian=150, bridge=30),
+                          np.random.default_rng(0))
+    built.save(tmp_path / "rm.npz")
+    opts = PrmOptions(**SMALL)
+    runs = [runner_with(load_roadmap(tmp_path / "rm.npz", cluttered_motion))(
+        cluttered_motion, opts, np.random.default_rng(4)) for _ in range(2)]
+    assert_solution(cluttered_motion, runs[0])
+    assert np.array_equal(runs[0].path, runs[1].path)  # the file and the seed decide the path
+    assert runs[0].extra["roadmap_nodes"] >= len(built)
