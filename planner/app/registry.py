@@ -278,3 +278,14 @@ def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANN
     opts = make_options(kind, options)
     rng = np.random.default_rng(seed)
     return kind.entry.runner(problem, opts, rng, deadline=deadline)
+
+
+def planner_with(runner: Runner) -> Callable[..., PlanResult]:
+    """A :func:`run_planner`-like call that runs ``runner`` instead of the registry's row (same
+    options checks and seeding), e.g. the PRM on a roadmap read from a file."""
+
+    def run(problem: Problem, kind: PlannerKind | str, options: Mapping[str, Any] | None = None,
+            seed: int = 0, deadline: Deadline | None = None) -> PlanResult:
+        return runner(problem, make_options(kind, options), np.random.default_rng(seed), deadline=deadline)
+
+    return run

@@ -187,3 +187,19 @@ def test_cli_plan_writes_a_png(tmp_path: Path) -> None:
     png = tmp_path / "plan.png"
     assert main(["plan", str(ROOM), "--seed", "2", "--max-iterations", "3000", "--plot", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_plans_on_a_saved_roadmap_and_refuses_misuse(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cluttered = str(REPO / "problems" / "cluttered_motion.json")
+    roadmap, out = tmp_path / "rm.npz", tmp_path / "p.json"
+    assert main(["roadmap", "build", cluttered, "-o", str(roadmap), "--seed", "1"]) == 0
+    assert main(["plan", cluttered, "--planner", "prm", "--roadmap", str(roadmap), "--no-smooth",
+                 "--max-iterations", "8", "-o", str(out)]) == 0
+    problem = load_problem(cluttered)
+    report = check_path(problem, read_path(out, problem.arm.n_joints))
+    assert report.valid and report.goal_reached
+    capsys.readouterr()
+    assert main(["plan", str(ROOM), "--planner", "prm", "--roadmap", str(roadmap)]) == 2  # another world
+    assert "another world" in capsys.readouterr().err
+    assert main(["plan", cluttered, "--roadmap", str(roadmap)]) == 2  # rrt-connect has no roadmap
+    assert "only the prm planner" in capsys.readouterr().err

@@ -9,8 +9,8 @@ from typing import Any
 
 from planner.app.cli.common import COST_DIGITS, COST_UNIT, EXIT_INVALID, EXIT_OK, check_writable, same_file
 from planner.app.cli.session import StopOnSignal, command_deadline
-from planner.app.pipeline import Outcome, default_kind, plan
-from planner.app.registry import PlannerKind, make_options, option_names
+from planner.app.pipeline import Outcome, PlannerFn, default_kind, plan
+from planner.app.registry import PlannerKind, make_options, option_names, planner_with, run_planner
 from planner.core.metrics import Metric
 from planner.core.problem import Problem
 from planner.core.result import PlanResult
@@ -85,6 +85,20 @@ def _options(args: argparse.Namespace, kind: PlannerKind) -> dict[str, Any]:
     return options
 
 
+def _roadmap_planner(args: argparse.Namespace, problem: Problem, kind: PlannerKind,
+                     options: dict[str, Any]) -> PlannerFn:
+    """The planner call: the registry's, or the PRM on the ``--roadmap`` file (refused when stale)."""
+    if args.roadmap is None:
+        return run_planner
+    if kind is not PlannerKind.PRM:
+        raise InputError("command line", "--roadmap", f"only the prm planner plans on a roadmap, not {kind.value}")
+    from planner.motion.prm import runner_with
+    from planner.motion.roadmap import load_roadmap
+
+    metric = options.get("metric") or problem.cost_metric
+    return planner_with(runner_with(load_roadmap(args.roadmap, problem, metric)))
+
+
 def _summary(kind: PlannerKind, out: Outcome) -> list[str]:
     """The parts of the one-line summary."""
     result = out.result
@@ -124,10 +138,11 @@ def run(args: argparse.Namespace) -> int:
         problem = problem.with_cost(args.cost)
     kind = _planner(args, problem)
     options = _options(args, kind)
+    planner_fn = _roadmap_planner(args, problem, kind, options)
     deadline = command_deadline(args.time_limit, _reserve_s(args))
     with StopOnSignal(deadline) as stop:
         out = plan(problem, kind, options, args.seed, post=None if args.no_smooth else args.smooth_method,
-                   deadline=deadline)
+                   planner_fn=planner_fn, deadline=deadline)
         parts = _summary(kind, out)
         if args.output is not None:
             write_json_atomic(args.output, out.path_file())
@@ -173,6 +188,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cost", choices=[m.value for m in Metric],
                    help="the cost every stage optimises and reports (default: the problem's `cost`, else joints)")
     p.add_argument("--max-iterations", type=int, metavar="N", help="planning iteration budget")
+    p.add_argument("--roadmap", metavar="ROADMAP.npz",
+                   help="prm: plan on this roadmap (from `planner roadmap build`; refused if built for another "
+                   "world, arm or metric)")
     p.add_argument("-o", "--output", metavar="PATH.json", help="write the path file here (atomically)")
     p.add_argument("--no-smooth", action="store_true",
                    help="skip the post-processing (by default the path is shortened by `planner smooth`'s "
