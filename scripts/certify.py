@@ -12,7 +12,7 @@ how often the reference and the fast checker disagree on validity, goal or cover
 Usage::
 
     python scripts/certify.py [--runs 1100] [--workers 2] [--post none|shortcut|nlp|all]
-        [--inspection-seeds 10] [--problems problems/*.json] [--out runs.jsonl]
+        [--inspection-seeds 10] [--first-seed 0] [--problems problems/*.json] [--out runs.jsonl]
 
 Exit status 0 when no path is invalid and no run raised, 1 otherwise.
 """
@@ -104,9 +104,10 @@ def applicable(problem_paths: Sequence[Path]) -> list[tuple[str, str]]:
 
 
 def make_jobs(pairs: Sequence[tuple[str, str]], n_runs: int, post: str | None,
-              inspection_seeds: int = INSPECTION_SEEDS) -> list[Job]:
-    """At least ``n_runs`` jobs: seeds 0, 1, ... for every pair, ``inspection_seeds`` for each
-    inspection pair and the rest spread evenly over the motion pairs."""
+              inspection_seeds: int = INSPECTION_SEEDS, first_seed: int = 0) -> list[Job]:
+    """At least ``n_runs`` jobs: seeds ``first_seed``, ``first_seed + 1``, ... for every pair,
+    ``inspection_seeds`` for each inspection pair and the rest spread evenly over the motion
+    pairs."""
     from planner.app.registry import REGISTRY
 
     inspection = [pair for pair in pairs if REGISTRY[pair[1]].inspection]
@@ -115,8 +116,8 @@ def make_jobs(pairs: Sequence[tuple[str, str]], n_runs: int, post: str | None,
         inspection_seeds = max(inspection_seeds, math.ceil(n_runs / max(len(inspection), 1)))
     rest = max(n_runs - inspection_seeds * len(inspection), 0)
     motion_seeds = math.ceil(rest / len(motion)) if motion else 0
-    jobs = [Job(p, k, s, post) for s in range(motion_seeds) for p, k in motion]
-    return jobs + [Job(p, k, s, post) for s in range(inspection_seeds) for p, k in inspection]
+    jobs = [Job(p, k, first_seed + s, post) for s in range(motion_seeds) for p, k in motion]
+    return jobs + [Job(p, k, first_seed + s, post) for s in range(inspection_seeds) for p, k in inspection]
 
 
 def options_for(kind: str) -> dict[str, Any]:
@@ -236,9 +237,10 @@ def summarise(records: Sequence[Record]) -> dict[str, Any]:
 
 
 def campaign(problems: Sequence[Path], n_runs: int, workers: int, post: str | None,
-             out: Path | None = None, inspection_seeds: int = INSPECTION_SEEDS) -> dict[str, Any]:
+             out: Path | None = None, inspection_seeds: int = INSPECTION_SEEDS,
+             first_seed: int = 0) -> dict[str, Any]:
     """Run the campaign and return :func:`summarise`'s totals (plus the wall time)."""
-    jobs = make_jobs(applicable(problems), n_runs, post, inspection_seeds)
+    jobs = make_jobs(applicable(problems), n_runs, post, inspection_seeds, first_seed)
     t0 = time.perf_counter()
     records = []
     sink = out.open("w") if out is not None else None
@@ -262,6 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=1100, help="number of planner runs (at least)")
     parser.add_argument("--inspection-seeds", type=int, default=INSPECTION_SEEDS,
                         help="seeds per inspection planner and problem")
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds start here (to extend a campaign)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--post", choices=["none", "shortcut", "nlp", "all"], default="none",
                         help="post-processing of every path before the re-check")
@@ -271,7 +274,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     summary = campaign(args.problems, args.runs, args.workers, None if args.post == "none" else args.post,
-                       args.out, args.inspection_seeds)
+                       args.out, args.inspection_seeds, args.first_seed)
     print(json.dumps(summary, indent=2))
     return 0 if summary["invalid"] == 0 and not summary["errors"] else 1
 
