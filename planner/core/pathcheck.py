@@ -221,11 +221,13 @@ class _Check:
             self.valid_waypoints = np.array([f is None for f in found], dtype=bool)
         else:
             self.valid_waypoints = np.asarray(self.problem.validity.is_valid(self.configs), dtype=bool)
-            found = [None if ok else self._name_state(q) for ok, q in zip(self.valid_waypoints, self.configs)]
-        for i, why in enumerate(found):
-            if why is not None:
-                self.add(PathIssue(why.kind, f"waypoint {i}: {why.text}", waypoint=i, joint=why.joint,
-                                   obstacle=why.obstacle, links=why.links))
+            found = [None] * len(self.configs)
+        for i in np.nonzero(~self.valid_waypoints)[0]:
+            if self.done:
+                break
+            why = found[i] or self._name_state(self.configs[i])
+            self.add(PathIssue(why.kind, f"waypoint {i}: {why.text}", waypoint=int(i), joint=why.joint,
+                               obstacle=why.obstacle, links=why.links))
         if self.use_reference and len(self.configs) == 1 and self.valid_waypoints[0]:
             self.min_clearance = reference.clearance(arm, world, self.configs[0]).clearance
 
