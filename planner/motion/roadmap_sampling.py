@@ -15,14 +15,19 @@ invalid pair: nodes inside narrow passages.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import numpy as np
 
 from planner.core.budget import Deadline
 from planner.core.validity import ArmValidity
 from planner.motion.space import JointSpace
 
-#: Raw draws per uniform batch (a chunk, so that the draw sequence depends on the seed only).
-DRAW_CHUNK = 4096
+#: Largest and smallest chunk of raw draws validated in one call.
+DRAW_CHUNK, MIN_CHUNK = 4096, 64
+#: A chunk after the first asks for this many times the draws the yield so far says are needed.
+CHUNK_MARGIN = 1.25
 #: Round-off slack (workspace units) of the bounds screen; the validity checker decides exactly.
 BOUNDS_SLACK = 1e-9
 
@@ -76,79 +81,87 @@ class NodeSampler:
         out[alive] = True
         return out
 
-    def _raw(self, count: int) -> np.ndarray:
-        """``count`` uniform draws over the joint ranges, screened by the bounds test."""
-        q = self.rng.uniform(self.space.low, self.space.high, size=(count, self.space.dimension))
-        self.draws += count
-        return q[self.in_bounds(q)]
+    def _collect(self, count: int, max_draws: int, draw: Callable[[int], np.ndarray]) -> np.ndarray:
+        """Up to ``count`` states from repeated ``draw(chunk)`` calls (each returns the valid states
+        of ``chunk`` draws), at most ``max_draws`` draws; the chunks follow the yield so far
+        (a count rule: the seed alone decides them)."""
+        found: list[np.ndarray] = []
+        have = drawn = 0
+        while have < count and drawn < max_draws and not self.deadline.expired():
+            need = count - have
+            if drawn == 0:
+                guess = 2 * need
+            elif have == 0:
+                guess = 2 * drawn
+            else:
+                guess = math.ceil(CHUNK_MARGIN * need * drawn / have)
+            chunk = min(max(MIN_CHUNK, guess), DRAW_CHUNK, max_draws - drawn)
+            found.append(draw(chunk))
+            drawn += chunk
+            have += len(found[-1])
+        return _first(found, count, self.space.dimension)
+
+    def _uniform_draws(self, chunk: int) -> np.ndarray:
+        q = self.rng.uniform(self.space.low, self.space.high, size=(chunk, self.space.dimension))
+        self.draws += chunk
+        return q
 
     def uniform(self, count: int, max_draws: int) -> np.ndarray:
         """Up to ``count`` valid states drawn uniformly, at most ``max_draws`` raw draws: ``(m, n)``."""
-        found: list[np.ndarray] = []
-        have = drawn = 0
-        while have < count and drawn < max_draws and not self.deadline.expired():
-            chunk = min(DRAW_CHUNK, max_draws - drawn)
-            q = self._raw(chunk)
-            drawn += chunk
-            q = q[self.validity.is_valid(q)] if len(q) else q
-            found.append(q)
-            have += len(q)
-        return _first(found, count, self.space.dimension)
+
+        def draw(chunk: int) -> np.ndarray:
+            q = self._uniform_draws(chunk)
+            q = q[self.in_bounds(q)]
+            return q[self.validity.is_valid(q)] if len(q) else q
+
+        return self._collect(count, max_draws, draw)
 
     def gaussian(self, count: int, std: float, max_draws: int) -> np.ndarray:
         """Up to ``count`` valid states near obstacles (Gaussian sampler, ``std`` radians per joint)."""
-        found: list[np.ndarray] = []
-        have = drawn = 0
-        while have < count and drawn < max_draws and not self.deadline.expired():
-            chunk = min(DRAW_CHUNK, max_draws - drawn)
-            a = self.rng.uniform(self.space.low, self.space.high, size=(chunk, self.space.dimension))
+
+        def draw(chunk: int) -> np.ndarray:
+            a = self._uniform_draws(chunk)
             b = self.space.enforce_bounds(a + self.rng.normal(0.0, std, size=a.shape))
-            self.draws += 2 * chunk
-            drawn += chunk
+            self.draws += chunk
             # a pair with both states out of bounds cannot give a node: screen it cheaply
             keep = self.in_bounds(a) | self.in_bounds(b)
             a, b = a[keep], b[keep]
             ok = self.validity.is_valid(np.vstack((a, b))) if len(a) else np.zeros(0, dtype=bool)
             ok_a, ok_b = ok[: len(a)], ok[len(a):]
-            found.append(np.vstack((a[ok_a & ~ok_b], b[ok_b & ~ok_a])))
-            have += len(found[-1])
-        return _first(found, count, self.space.dimension)
+            return np.vstack((a[ok_a & ~ok_b], b[ok_b & ~ok_a]))
+
+        return self._collect(count, max_draws, draw)
 
     def around(self, centres: np.ndarray, count: int, std: float, max_draws: int) -> np.ndarray:
         """Up to ``count`` valid states ``c + N(0, std^2)`` around random rows ``c`` of ``centres``."""
         centres = np.atleast_2d(np.asarray(centres, dtype=float))
-        found: list[np.ndarray] = []
-        have = drawn = 0
-        while have < count and drawn < max_draws and len(centres) and not self.deadline.expired():
-            chunk = min(DRAW_CHUNK, max_draws - drawn)
+        if not len(centres):
+            return np.zeros((0, self.space.dimension))
+
+        def draw(chunk: int) -> np.ndarray:
             c = centres[self.rng.integers(len(centres), size=chunk)]
             q = self.space.enforce_bounds(c + self.rng.normal(0.0, std, size=c.shape))
             self.draws += chunk
-            drawn += chunk
             q = q[self.in_bounds(q)]
-            q = q[self.validity.is_valid(q)] if len(q) else q
-            found.append(q)
-            have += len(q)
-        return _first(found, count, self.space.dimension)
+            return q[self.validity.is_valid(q)] if len(q) else q
+
+        return self._collect(count, max_draws, draw)
 
     def bridge(self, count: int, std: float, max_draws: int) -> np.ndarray:
         """Up to ``count`` valid midpoints of invalid pairs ``(q, q + N(0, std^2))`` (bridge test)."""
-        found: list[np.ndarray] = []
-        have = drawn = 0
-        while have < count and drawn < max_draws and not self.deadline.expired():
-            chunk = min(DRAW_CHUNK, max_draws - drawn)
-            a = self.rng.uniform(self.space.low, self.space.high, size=(chunk, self.space.dimension))
+
+        def draw(chunk: int) -> np.ndarray:
+            a = self._uniform_draws(chunk)
             b = self.space.enforce_bounds(a + self.rng.normal(0.0, std, size=a.shape))
-            self.draws += 2 * chunk
-            drawn += chunk
+            self.draws += chunk
             mid = self.space.interpolate(a, b, 0.5)
             inside = self.in_bounds(mid)
             a, b, mid = a[inside], b[inside], mid[inside]
             ok = self.validity.is_valid(np.vstack((a, b, mid))) if len(a) else np.zeros(0, dtype=bool)
             m = len(a)
-            found.append(mid[~ok[:m] & ~ok[m: 2 * m] & ok[2 * m:]])
-            have += len(found[-1])
-        return _first(found, count, self.space.dimension)
+            return mid[~ok[:m] & ~ok[m: 2 * m] & ok[2 * m:]]
+
+        return self._collect(count, max_draws, draw)
 
 
 def _first(parts: list[np.ndarray], count: int, dimension: int) -> np.ndarray:
