@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import queue
 import signal
 import socket
 import time
@@ -50,6 +51,27 @@ CONNECT_TIMEOUT_S = 30.0
 #: (``allowed_failures``), and each single-threaded worker holds exactly one task at a time
 #: (``WORKER_SATURATION`` 1), so a dying worker takes only the run it was running with it.
 DASK_POLICY = {"allowed_failures": ATTEMPTS - 1, "WORKER_SATURATION": 1.0}
+#: Dask configuration of a ``local:N`` cluster: :data:`DASK_POLICY`, and less of Dask's own
+#: background work, which takes CPU from the runs on a busy machine (idle, a 2-worker cluster
+#: used about 55 ms of CPU a second with Dask's defaults, 11 ms with these): no statistical
+#: profiler sampling the workers' stacks every 10 ms, no work stealing (with worker saturation
+#: 1 the queued tasks wait on the scheduler: there is nothing to steal), and the event-loop
+#: health tick, the system monitor and the memory monitor at 1 s, 5 s and 1 s instead of
+#: 20 ms, 0.5 s and 0.1 s (nobody watches a dashboard here; runs use little memory).
+LOCAL_DASK_CONFIG = {
+    "distributed.scheduler.allowed-failures": DASK_POLICY["allowed_failures"],
+    "distributed.scheduler.worker-saturation": DASK_POLICY["WORKER_SATURATION"],
+    "distributed.worker.profile.enabled": False,
+    "distributed.scheduler.work-stealing": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+#: Local Dask workers are started from one forkserver that has imported Dask once instead of
+#: each spawned worker importing it (about half the cluster's start and most of its close on a
+#: loaded 2-core machine); the first of these that this platform has. A worker that the nanny
+#: restarts after a crash is spawned.
+LOCAL_START_METHODS = ("forkserver", "spawn")
 
 
 @dataclass(frozen=True)
@@ -264,8 +286,8 @@ class DaskRunner(Runner):
         logging.getLogger("distributed").setLevel(max(logging.getLogger().getEffectiveLevel(), logging.WARNING))
 
         if self.local_workers is not None:
-            with dask.config.set({"distributed.scheduler.allowed-failures": DASK_POLICY["allowed_failures"],
-                                  "distributed.scheduler.worker-saturation": DASK_POLICY["WORKER_SATURATION"]}):
+            with dask.config.set({**LOCAL_DASK_CONFIG,
+                                  "distributed.worker.multiprocessing-method": local_start_method()}):
                 self._cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1,
                                              processes=True, dashboard_address=":0")
             self._client = Client(self._cluster)
@@ -317,26 +339,42 @@ class DaskRunner(Runner):
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
             stop: Stop | None = None) -> Iterator[tuple[int, Any]]:
-        from distributed import wait as dask_wait
+        """One task per item, submitted as one graph; finished tasks are taken as they finish.
 
+        Each future's done-callback puts it on a queue (no wait over all futures still
+        running each time one finishes), read with a timeout so that a :class:`Stop` is seen.
+        """
         client = self.client
         tag = uuid.uuid4().hex[:8]
-        futures = {client.submit(fn, item, key=f"planner-run-{tag}-{i}", pure=False): i
-                   for i, item in enumerate(items)}
+        submitted = client.map(fn, list(items), key=[f"planner-run-{tag}-{i}" for i in range(len(items))],
+                               pure=False)
+        finished: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        futures = {fut.key: (i, fut) for i, fut in enumerate(submitted)}
+        for fut in submitted:
+            fut.add_done_callback(finished.put)
         try:
             while futures:
                 if stop is not None and stop.requested:
                     return
-                with contextlib.suppress(TimeoutError):
-                    dask_wait(list(futures), timeout=POLL_S, return_when="FIRST_COMPLETED")
-                for fut in [f for f in futures if f.done()]:
-                    if stop is not None and stop.requested and fut.status != "finished":
-                        continue  # stopping: a worker lost to the same Ctrl-C is no failure
-                    i = futures.pop(fut)
-                    yield i, _dask_outcome(fut)
+                try:
+                    fut = finished.get(timeout=POLL_S)
+                except queue.Empty:
+                    continue
+                if stop is not None and stop.requested and fut.status != "finished":
+                    continue  # stopping: a worker lost to the same Ctrl-C is no failure
+                if fut.key in futures:
+                    yield futures.pop(fut.key)[0], _dask_outcome(fut)
         finally:
             if futures:
-                client.cancel(list(futures))
+                client.cancel([f for _, f in futures.values()])
+
+
+def local_start_method() -> str:
+    """The first of :data:`LOCAL_START_METHODS` that this platform's ``multiprocessing`` has."""
+    import multiprocessing as mp
+
+    available = mp.get_all_start_methods()
+    return next(m for m in LOCAL_START_METHODS if m in available)
 
 
 def _dask_outcome(fut: Any) -> Any:

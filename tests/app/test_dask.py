@@ -18,7 +18,7 @@ import pytest
 
 from planner.app import experiments as ex
 from planner.app import records as rec
-from planner.app.runners import DaskRunner, PoolRunner, Stop
+from planner.app.runners import LOCAL_DASK_CONFIG, DaskRunner, PoolRunner, Stop, local_start_method
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
 
@@ -125,6 +125,29 @@ def test_resume_after_an_interrupted_grid_runs_only_the_missing(cluster: DaskRun
     assert [r["seed"] for r in second] == [0, 1, 2, 3] * 2
     logged = ex.read_records(tmp_path / "runs.jsonl")
     assert len(logged) == 8 and len({rec.run_key(r) for r in logged}) == 8
+
+
+def _worker_setup() -> tuple[str | None, dict[str, Any], int]:
+    """In a worker: its BLAS thread setting, its Dask configuration of :data:`LOCAL_DASK_CONFIG`, its parent."""
+    import dask
+
+    return (os.environ.get("OMP_NUM_THREADS"), {k: dask.config.get(k) for k in LOCAL_DASK_CONFIG},
+            os.getppid())
+
+
+def test_local_workers_are_single_threaded_quiet_and_forked_from_a_server() -> None:
+    with DaskRunner("local:2") as fresh:  # the shared cluster's workers may be restarted ones
+        setups = list(fresh.client.run(_worker_setup).values())
+        scheduler = fresh.client.run_on_scheduler(lambda dask_scheduler: (
+            dask_scheduler.WORKER_SATURATION, dask_scheduler.allowed_failures,
+            "stealing" in dask_scheduler.extensions))
+    assert len(setups) == 2
+    assert all(omp == "1" and config == LOCAL_DASK_CONFIG for omp, config, _ in setups)
+    assert all(not config["distributed.worker.profile.enabled"] for _, config, _ in setups)
+    assert scheduler == (1.0, 1, False)
+    if local_start_method() == "forkserver":  # not spawned one by one from this process
+        assert all(parent != os.getpid() for _, _, parent in setups)
+        assert len({parent for _, _, parent in setups}) == 1
 
 
 def test_the_local_pool_also_retries_then_records_an_error(open_motion: str) -> None:
