@@ -92,9 +92,9 @@ class PrmOptions:
 
     max_time_s: float = 10.0
     max_iterations: int = DEFAULT_ROUNDS
-    samples: int = 200
-    gaussian: int = 100
-    bridge: int = 20
+    samples: int = 150
+    gaussian: int = 50
+    bridge: int = 0
     focus: int = 100
     gaussian_std: float = 0.15
     bridge_std: float = 0.5
