@@ -17,12 +17,15 @@ import numpy as np
 from planner.core.budget import Deadline
 from planner.core.problem import Problem
 from planner.post.acceptance import AcceptanceRule, Verdict
-from planner.post.path_nlp import NlpOptions, NlpSolution, path_nlp, resample, unwrap
+from planner.post.path_nlp import NlpOptions, NlpSolution, built_path_nlp, path_nlp, resample, unwrap
 
 #: Factor by which each repair solve grows the obstacle margin (dimensionless).
 REPAIR_MARGIN_GROWTH = 2.0
 #: IPOPT statuses after which no repair is tried.
 INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Failed"})
+#: Least time (seconds) left on the deadline for building a new NLP (a build of an inspection
+#: NLP takes up to about a second on this machine and cannot be interrupted).
+MIN_BUILD_WINDOW_S = 1.5
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,8 @@ def run_nlp_stage(rule: AcceptanceRule, path: np.ndarray, options: NlpOptions,
     problem = rule.problem
     deadline = deadline if deadline is not None else Deadline()
     run = _NlpRun(rule, path, options, deadline)
+    if run.nlp is None:
+        return NlpStageResult(None, None, "; ".join(run.notes), run.hit)
     for attempt in range(options.repair_attempts + 1):
         sol, verdict = run.attempt(attempt)
         if verdict.ok and verdict.report.cost <= run.input_cost:
@@ -166,11 +171,18 @@ class _NlpRun:
         self.pose(options)
 
     def pose(self, options: NlpOptions) -> None:
-        """Resample the input for ``options`` and get (or build) its NLP."""
+        """Resample the input for ``options`` and get (or build) its NLP. A build (which cannot be
+        interrupted) is not started with less than :data:`MIN_BUILD_WINDOW_S` left: ``nlp`` is
+        then ``None``."""
         problem = self.rule.problem
         self.options = options
         self.posed = pose(problem, self.path, self.rule.required_mask, options)
-        self.nlp, built = path_nlp(problem, self.posed.n_waypoints, self.posed.keepers, options)
+        structure = (problem, self.posed.n_waypoints, self.posed.keepers, options)
+        if built_path_nlp(*structure) is None and self.deadline.remaining() < MIN_BUILD_WINDOW_S:
+            self.nlp, self.hit = None, True
+            self.notes.append(f"N={self.posed.n_waypoints}: not built, {self.deadline.remaining():.2f} s left")
+            return
+        self.nlp, built = path_nlp(*structure)
         kept = f", {len(self.posed.keepers)} kept views" if self.posed.keepers else ""
         self.notes.append(f"N={self.posed.n_waypoints}{kept}"
                           + (f", built in {self.nlp.build_time_s:.2f} s" if built else ""))

@@ -803,6 +803,12 @@ def cache_key(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int]
     return (problem.arm, problem.goal is not None, metric, n_waypoints, shape, options)
 
 
+def built_path_nlp(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int], ...],
+                   options: NlpOptions, metric: Metric | None = None) -> PathNlp | None:
+    """The cached :class:`PathNlp` of this structure, ``None`` when it has not been built yet."""
+    return _CACHE.get(problem.world, {}).get(cache_key(problem, n_waypoints, keepers, options, metric))
+
+
 def path_nlp(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int], ...],
              options: NlpOptions, metric: Metric | None = None) -> tuple[PathNlp, bool]:
     """The :class:`PathNlp` of this structure (:func:`cache_key`), built once and reused by
