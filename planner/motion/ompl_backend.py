@@ -14,7 +14,7 @@ One adapter, :class:`_OmplSetup`, builds for a :class:`~planner.core.problem.Pro
 * the goal as a sampleable region (end effector within the goal tolerance of the goal
   position) whose goal states are the goal configuration, or inverse-kinematics solutions of
   a position goal (:func:`planner.motion.space.make_goal_region`);
-* the joints metric as the optimisation objective (used by RRTstar, FMT, BFMT and the
+* the joints metric as the optimisation objective (used by RRTstar, FMT and the
   simplifier), and an end-effector projection for the KPIECE family.
 
 OMPL's random generator is seeded from the run's ``numpy.random.Generator`` before any sampler
@@ -22,8 +22,9 @@ exists, so a seed reproduces a run. OMPL's console output is switched off. Every
 is dropped before a function returns: nanobind reports "leaked instances" at interpreter exit
 for OMPL objects still holding Python callables.
 
-Not offered: PRM and PRMstar (their worker thread deadlocks on Python callbacks), and the
-informed planners (InformedRRTstar, SORRTstar, BITstar, AORRTC), which need real-vector spaces.
+Not offered: PRM and PRMstar (their worker thread deadlocks on Python callbacks), BFMT (it
+crashed the process in libompl on 26 of 138 runs on the cluttered maps), and the informed planners
+(InformedRRTstar, SORRTstar, BITstar, AORRTC), which need real-vector spaces.
 """
 
 from __future__ import annotations

@@ -18,7 +18,6 @@ class OmplPlanner(str, Enum):
     BKPIECE1 = "BKPIECE1"
     LBKPIECE1 = "LBKPIECE1"
     FMT = "FMT"
-    BFMT = "BFMT"
 
 
 #: Planners that accept a goal bias.
@@ -35,7 +34,7 @@ OPTIMIZING = frozenset({OmplPlanner.RRT_STAR})
 
 
 #: Batch planners that take a number of samples.
-BATCH_PLANNERS = frozenset({OmplPlanner.FMT, OmplPlanner.BFMT})
+BATCH_PLANNERS = frozenset({OmplPlanner.FMT})
 
 
 class SimplifyMethod(str, Enum):
@@ -74,7 +73,7 @@ class OmplOptions:
         Budget in planner iterations, counted as polls of OMPL's termination condition
         (one per planner iteration).
     batch_samples
-        Samples drawn by the batch planners FMT and BFMT (OMPL's default of 1000 is slow
+        Samples drawn by the batch planner FMT (OMPL's default of 1000 is slow
         with the Python cost callbacks here: several seconds per run).
     goal_samples
         Most goal states offered for a position-only goal (inverse-kinematics solutions).

@@ -17,9 +17,7 @@ RUNS = 50
 def test_fifty_planned_paths_pass_the_reference_check(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.syspath_prepend(str(REPO / "scripts"))  # worker processes import it by name too
     certify = importlib.import_module("certify")
-    # (ompl:BFMT segfaults on cluttered_motion seed 1, a known defect of the OMPL backend: the full
-    # campaign records it as an error; this small version stays on the room)
-    problems = [REPO / "problems" / f"{name}.json" for name in ("room_motion", "room_inspection")]
+    problems = [REPO / "problems" / f"{name}.json" for name in ("room_motion", "cluttered_motion", "room_inspection")]
     summary = certify.campaign(problems, RUNS, workers=1, post=None, inspection_seeds=1)
     assert summary["runs"] >= RUNS
     assert summary["errors"] == []

@@ -129,7 +129,7 @@ def budget(kind: PlannerKind) -> dict[str, object]:
     opts: dict[str, object] = {"max_time_s": NO_CLOCK, "max_iterations": ITERATIONS}
     if kind is PlannerKind.OMPL_RRT_STAR:
         opts["cost_threshold"] = math.inf  # stop at the first solution
-    if kind in (PlannerKind.OMPL_FMT, PlannerKind.OMPL_BFMT):
+    if kind is PlannerKind.OMPL_FMT:
         opts["batch_samples"] = 50
     return opts
 

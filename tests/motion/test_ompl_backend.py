@@ -40,12 +40,11 @@ ITERATIONS = 20_000
 
 #: Per-planner options that keep the tests fast: a short RRT step (OMPL's default range of a
 #: fifth of the space needs ~5,000 iterations here), RRTstar stopping at its first solution,
-#: small sample batches for FMT/BFMT.
+#: small sample batches for FMT.
 FAST = {
     OmplPlanner.RRT: {"range": 0.5},
     OmplPlanner.RRT_STAR: {"range": 0.5, "cost_threshold": math.inf},
     OmplPlanner.FMT: {"batch_samples": 100},
-    OmplPlanner.BFMT: {"batch_samples": 100},
 }
 
 
