@@ -198,7 +198,7 @@ def state_issue(arm: Arm, world: World, q: Sequence[float]) -> StateIssue | None
     frame = box(*world.bounds)
     for j, p in enumerate(joints(arm, q)):
         if not frame.covers(Point(p)):
-            return StateIssue(IssueKind.OUT_OF_BOUNDS, f"joint {j} at ({p[0]:.2f}, {p[1]:.2f}) is out of bounds",
+            return StateIssue(IssueKind.OUT_OF_BOUNDS, f"joint {j} at ({p[0]:.6g}, {p[1]:.6g}) is out of bounds",
                               joint=j)
     segs = links(arm, q)
     for i in range(len(segs)):

@@ -239,7 +239,7 @@ class ArmValidity:
         xmin, ymin, xmax, ymax = self.world.bounds
         for j, (x, y) in enumerate(pts):
             if not (xmin <= x <= xmax and ymin <= y <= ymax):
-                return f"joint {j} at ({x:.2f}, {y:.2f}) is out of bounds"
+                return f"joint {j} at ({x:.6g}, {y:.6g}) is out of bounds"
         n = len(q)
         for i in range(n):
             for j in range(i + 2, n):

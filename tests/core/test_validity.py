@@ -215,7 +215,7 @@ def test_random_worlds_exercise_both_outcomes() -> None:
     """The hypothesis worlds are not trivially all-valid or all-invalid."""
     valid_total = invalid_total = 0
 
-    @settings(max_examples=30)
+    @settings(max_examples=60)  # 30 left the valid count near the bound (48-70) depending on run order
     @given(data=st.data())
     def probe(data: st.DataObject) -> None:
         nonlocal valid_total, invalid_total
