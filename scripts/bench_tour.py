@@ -31,6 +31,7 @@ import argparse
 import importlib.util
 import logging
 import statistics
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -109,6 +110,7 @@ def _load_baseline(path: Path) -> Any:
     """The module of an older ``tour.py`` (its ``plan_viewpoint_tour`` and ``TourOptions``)."""
     spec = importlib.util.spec_from_file_location("tour_baseline", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 

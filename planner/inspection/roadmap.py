@@ -78,6 +78,16 @@ class RoadmapLegs:
     def __len__(self) -> int:
         return len(self.nodes)
 
+    @property
+    def searched(self) -> int:
+        """Legs the fallback planner found by a search (its counter, when it keeps one)."""
+        return getattr(self.fallback, "searched", 0)
+
+    @property
+    def time_capped(self) -> int:
+        """Fallback searches stopped by a time cap (its counter, when it keeps one)."""
+        return getattr(self.fallback, "time_capped", 0)
+
     # ------------------------------------------------------------------ nodes and edges
     def node_ids(self, configs: np.ndarray) -> np.ndarray:
         """Node ids ``(k,)`` of configurations ``(k, n)``, adding the new ones (and their edges)."""

@@ -27,8 +27,9 @@ best path from its first round on:
 5. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`) of every
    improving path, in short slices (a cancel is honoured quickly); kept when it lowers the cost
    in the scene's metric.
-6. **Anytime.** Rounds until ``max_iterations``, or more than ``improve_rounds`` rounds in a
-   row without a better path; every improvement goes into ``extra["progress"]``.
+6. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
+   ``improve_rounds`` rounds in a row without a better path; every improvement goes into
+   ``extra["progress"]``.
 
 By default every stage is bounded by counts (samples, IK solves, routing moves, RRT-Connect
 iterations, shortcut rounds), so the seed alone decides the result; ``max_time_s`` and the
@@ -124,7 +125,8 @@ class TourOptions:
     coverage
         Target fraction of the points in ``(0, 1]``; ``None``: the problem's target.
     improve_rounds
-        Stop after this many rounds in a row that did not improve the best path.
+        Stop after more than this many rounds in a row that did not improve the best path, once
+        its coverage is final (the target, or all the run can still hope for).
     min_improvement
         Relative cost decrease (fraction) under which a round at the same coverage does not
         count as an improvement for :attr:`improve_rounds` (it is still kept).
@@ -189,15 +191,15 @@ class TourOptions:
     max_time_s: float = 10.0
     max_iterations: int = 50
     coverage: float | None = None
-    improve_rounds: int = 1
+    improve_rounds: int = 0
     min_improvement: float = 0.02
     first_samples: int = 300
     random_samples: int = 300
     start_samples: int = 200
     frontier_samples: int = 200
     frontier_sigma: float = 0.4
-    first_frontier_batches: int = 6
-    frontier_batches: int = 2
+    first_frontier_batches: int = 2
+    frontier_batches: int = 3
     local_samples: int = 200
     local_sigma: float = 0.3
     ik_per_point: int = 1
@@ -205,16 +207,16 @@ class TourOptions:
     ik_from_round: int = 2
     route: RouteMethod = RouteMethod.COVER_SEARCH
     route_moves: int = 50
-    lazy_rounds: int = 4
+    lazy_rounds: int = 2
     tour_passes: int = 20
     leg_mode: LegMode = LegMode.AUTO
     roadmap_neighbours: int = 6
-    searches_per_round: int = 4
+    searches_per_round: int = 2
     connect_time_s: float = 1.0
     connect_iterations: int = 300
     leg_shortcut_rounds: int = 4
     smooth: bool = True
-    smooth_rounds: int = 40
+    smooth_rounds: int = 20
     smooth_time_s: float = 1.0
     smooth_slice_s: float = 0.4
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
@@ -441,7 +443,7 @@ class _TourRun:
         while self.rounds < self.options.max_iterations and not self.expired():
             self.rounds += 1
             stall = 0 if self._round() else stall + 1
-            if stall > self.options.improve_rounds or self.expired():
+            if self.expired() or (stall > self.options.improve_rounds and self.coverage_final(self.best.seen)):
                 break
             self._more_candidates()
         return self.finish()
