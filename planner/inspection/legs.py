@@ -75,7 +75,8 @@ class LegOptions:
     connect_iterations
         Iteration budget of one RRT-Connect connection (the count that decides the result).
     connect_time_s
-        Time cap of one RRT-Connect connection (seconds).
+        Time cap of one RRT-Connect connection (seconds): a safety net, far above what the
+        iteration budget takes, so that the count decides (the run's deadline still stops it).
     shortcut_rounds
         Random shortcut rounds on every RRT-Connect leg (``0``: none; greedy passes always run).
     via_samples
@@ -86,7 +87,7 @@ class LegOptions:
     """
 
     connect_iterations: int = 300
-    connect_time_s: float = 1.0
+    connect_time_s: float = 10.0
     shortcut_rounds: int = 20
     via_samples: int = 24
     via_sigma: float = 0.35
@@ -196,5 +197,5 @@ class DirectOrConnect:
         if len(path) <= DIRECT_WAYPOINTS or cap <= 0.0:
             return path
         opts = ShortcutOptions(max_rounds=self.options.shortcut_rounds, max_time_s=cap)
-        short, _ = shortcut_path(sub, path, opts, self.rng)
+        short, _ = shortcut_path(sub, path, opts, self.rng, deadline=deadline)
         return short if self.problem.path_cost(short) < self.problem.path_cost(path) else path

@@ -25,7 +25,7 @@ best path from its first round on:
    the best path, so a cancelled run returns what it had. A viewpoint that cannot be reached is
    skipped (banned when a search for it failed).
 5. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`) of every
-   improving path, in short slices (a cancel is honoured quickly); kept when it lowers the cost
+   improving path, on the run's deadline (a cancel stops it at once); kept when it lowers the cost
    in the scene's metric.
 6. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
    ``improve_rounds`` rounds in a row without a better path; every improvement goes into
@@ -92,8 +92,6 @@ COVER_FIXED_FRACTION = 0.2
 RECOVER_NOISE = 0.3
 #: Waypoints of a direct motion (its two ends): a longer leg came from a search.
 DIRECT_WAYPOINTS = 2
-#: Shortcut rounds per slice (the count that decides the result).
-SMOOTH_SLICE_ROUNDS = 10
 #: Factor on the estimated cost of a leg the cheap attempts could not join, or that the leg
 #: planner prices ``inf`` (dimensionless): the router avoids it unless a point needs it.
 LAZY_PENALTY = 100.0
@@ -180,10 +178,8 @@ class TourOptions:
     smooth_rounds
         Shortcut rounds per round's path, at most.
     smooth_time_s
-        Time cap of one round's shortcutting (seconds).
-    smooth_slice_s
-        Time cap of one shortcutting slice of :data:`SMOOTH_SLICE_ROUNDS` rounds (seconds): a
-        cancel waits at most about this long.
+        Time cap of one round's shortcutting (seconds); a safety net: the rounds decide, and a
+        cancel stops it at once (it shares the run's deadline).
     viewpoint
         Viewpoint-solver options; ``None``: :data:`TOUR_VIEWPOINT`.
     """
@@ -217,8 +213,7 @@ class TourOptions:
     leg_shortcut_rounds: int = 4
     smooth: bool = True
     smooth_rounds: int = 20
-    smooth_time_s: float = 1.0
-    smooth_slice_s: float = 0.4
+    smooth_time_s: float = 5.0
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -239,8 +234,8 @@ class TourOptions:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
         if not (self.local_sigma >= 0.0 and self.frontier_sigma >= 0.0):
             raise ValueError("local_sigma and frontier_sigma must be >= 0 radians")
-        if not (self.smooth_time_s > 0 and self.smooth_slice_s > 0):
-            raise ValueError("smooth_time_s and smooth_slice_s must be positive seconds")
+        if not self.smooth_time_s > 0:
+            raise ValueError(f"smooth_time_s must be positive seconds, got {self.smooth_time_s}")
         self.legs  # noqa: B018 (checks the leg options)
 
     @property
@@ -716,27 +711,16 @@ class _TourRun:
         return seg
 
     def _smooth(self, path: np.ndarray) -> np.ndarray:
-        """Shortcut ``path`` in slices while they lower its cost in the problem's metric."""
-        left, t_end = self.options.smooth_rounds, time.perf_counter() + self.options.smooth_time_s
-        cost = self.problem.path_cost(path)
-        while left > 0 and len(path) > DIRECT_WAYPOINTS and not self.expired():
-            cap = min(self.options.smooth_slice_s, self.deadline.remaining(), t_end - time.perf_counter())
-            if cap <= 0.0:
-                self.time_hit = True
-                break
-            n = min(SMOOTH_SLICE_ROUNDS, left)
-            t = time.perf_counter()
-            new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=n, max_time_s=cap), self.rng)
-            if time.perf_counter() - t >= cap:
-                self.time_hit = True
-            left -= n
-            new_cost = self.problem.path_cost(new)
-            if not new_cost < cost:
-                break
-            path, cost = new, new_cost
-            if stats.rounds < n:  # the slice stopped on its own: converged
-                break
-        return path
+        """Shortcut ``path`` (at most ``smooth_rounds`` rounds, within the deadline); the result is
+        kept when it lowers the cost in the problem's metric."""
+        if len(path) <= DIRECT_WAYPOINTS or self.expired():
+            return path
+        o = self.options
+        new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=o.smooth_rounds,
+                                                                       max_time_s=o.smooth_time_s),
+                                   self.rng, deadline=self.deadline)
+        self.time_hit = self.time_hit or stats.budget_hit
+        return new if self.problem.path_cost(new) < self.problem.path_cost(path) else path
 
     def _offer(self, path: np.ndarray, seen: np.ndarray, raw_cost: float | None = None) -> bool:
         """Make ``path`` (seeing ``seen``) the best path if it beats it; returns whether it did."""

@@ -22,7 +22,7 @@ from planner.inspection.tour import LegMode, TourOptions, plan_viewpoint_tour
 ROOT = Path(__file__).resolve().parents[2]
 
 #: Caps generous enough that only the counts bind (reproducible runs).
-SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0, "smooth_slice_s": 60.0}
+SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0}
 #: A small count budget: a few rounds on the room.
 SMALL = {"max_iterations": 3, "first_samples": 1000, "random_samples": 500, "ik_per_round": 16, **SLOW_OK}
 
