@@ -170,7 +170,8 @@ class TourOptions:
         (a viewpoint whose search fails is banned, one left without a search is skipped), and
         searches per round toward candidates the start cannot reach yet.
     connect_time_s, connect_iterations
-        Time cap (seconds) and iteration budget of one RRT-Connect leg.
+        Time cap (seconds; a safety net, the run's deadline also stops it) and iteration budget (the
+        count that decides) of one RRT-Connect leg.
     leg_shortcut_rounds
         Random shortcut rounds on every RRT-Connect leg.
     smooth
@@ -208,7 +209,7 @@ class TourOptions:
     leg_mode: LegMode = LegMode.AUTO
     roadmap_neighbours: int = 6
     searches_per_round: int = 2
-    connect_time_s: float = 1.0
+    connect_time_s: float = 10.0
     connect_iterations: int = 300
     leg_shortcut_rounds: int = 4
     smooth: bool = True
