@@ -30,8 +30,9 @@ def room():
 
 
 def _recheck(problem, result):
-    """Independent check: valid path; claimed coverage and seen set equal the recomputed ones."""
-    rep = check_path(problem, result.path)
+    """Independent check (the shapely reference, not the planner's Visibility): valid path; claimed
+    coverage and seen set equal the recomputed ones."""
+    rep = check_path(problem, result.path, reference=True)
     assert rep.valid, rep.problems
     assert rep.coverage == pytest.approx(result.coverage)
     assert list(result.seen) == rep.seen

@@ -61,7 +61,7 @@ class CancelAfterChecks:
 def _recheck(problem, result):
     """The checker's report of ``result.path``; it must be valid and agree with the result and
     with the last progress entry."""
-    rep = check_path(problem, result.path)
+    rep = check_path(problem, result.path, reference=True)  # shapely predicates, not the planner's code
     assert rep.valid, rep.problems
     assert rep.coverage == pytest.approx(result.coverage)
     assert rep.cost == pytest.approx(result.cost)

@@ -35,7 +35,7 @@ def room():
 def test_full_coverage_room_checked_independently(room):
     res = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(0))
     assert res.solved, res.reason
-    rep = check_path(room, res.path)
+    rep = check_path(room, res.path, reference=True)  # shapely predicates, not the planner's Visibility
     assert rep.valid, rep.problems
     assert rep.coverage == 1.0 == res.coverage
     assert list(res.seen) == rep.seen

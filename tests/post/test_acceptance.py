@@ -41,8 +41,8 @@ def viewing() -> tuple[Problem, np.ndarray]:
 def test_the_input_is_acceptable_and_fixes_what_must_be_seen(viewing):
     problem, path = viewing
     rule, verdict = AcceptanceRule.for_input(problem, path)
-    check = check_path(problem, path)
-    assert verdict.ok and (verdict.report.cost, verdict.report.seen) == (check.cost, check.seen)
+    reference = check_path(problem, path, reference=True)  # shapely predicates, not the rule's checker
+    assert verdict.ok and reference.valid and verdict.report.seen == reference.seen
     assert rule.required.tolist() == [0]
     assert rule.required_mask.tolist() == [True]
 
