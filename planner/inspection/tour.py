@@ -12,7 +12,7 @@ best path from its first round on:
    (the point nearest to a route viewpoint's camera, referenced to that viewpoint).
 2. **Legs.** A :class:`~planner.inspection.legs.LegPlanner` prices and joins legs.
    :attr:`LegMode.AUTO` picks, from how many of the first uniform samples became candidates,
-   the candidate roadmap (:mod:`planner.inspection.roadmap`: true shortest-path costs, paths
+   the candidate roadmap (:mod:`planner.inspection.candidate_roadmap`: true shortest-path costs, paths
    valid by construction) for dense pools, or the direct motion / via / RRT-Connect planner
    (:mod:`planner.inspection.legs`, straight-line estimates) for sparse ones.
 3. **Route.** Which candidates to visit and in which order, as one optimisation in the scene's
@@ -51,10 +51,10 @@ from planner.core.budget import Deadline, resolve
 from planner.core.metrics import Metric, distance
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
+from planner.inspection.candidate_roadmap import RoadmapLegs
 from planner.inspection.cover import ViewpointPool
 from planner.inspection.coverage import points_needed
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
-from planner.inspection.roadmap import RoadmapLegs
 from planner.inspection.routing import RouteMethod, route_cover_search, route_greedy
 from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver
 from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
@@ -73,7 +73,7 @@ class LegMode(str, Enum):
     #: :class:`~planner.inspection.legs.DirectOrConnect`: straight-line estimates; the direct
     #: motion, a one-via detour, or RRT-Connect.
     DIRECT = "direct"
-    #: :class:`~planner.inspection.roadmap.RoadmapLegs` over the candidates (true costs), with
+    #: :class:`~planner.inspection.candidate_roadmap.RoadmapLegs` over the candidates (true costs), with
     #: DirectOrConnect between its components.
     ROADMAP = "roadmap"
 

@@ -10,8 +10,8 @@ import pytest
 from planner.core.budget import Deadline
 from planner.core.metrics import distance
 from planner.files.problem_file import load_problem
+from planner.inspection.candidate_roadmap import RoadmapLegs
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
-from planner.inspection.roadmap import RoadmapLegs
 from planner.motion.space import JointSpace
 
 ROOT = Path(__file__).resolve().parents[2]
