@@ -23,21 +23,11 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from planner.files.path_file import without_timing
+
 REPO = Path(__file__).resolve().parents[1]
-#: Path-file keys holding wall-clock measurements (dropped at any depth before comparing).
-TIMING_KEYS = frozenset({"time_s", "smooth_time_s", "first_solution_s", "build_time_s", "solve_time_s",
-                         "progress", "times", "stage_times"})
 #: Hang guard for one run (seconds).
 HANG_GUARD_S = 600.0
-
-
-def strip_timing(value: Any) -> Any:
-    """``value`` without :data:`TIMING_KEYS`, at any depth."""
-    if isinstance(value, dict):
-        return {k: strip_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
-    if isinstance(value, list):
-        return [strip_timing(v) for v in value]
-    return value
 
 
 def plan_once(problem: str, seed: int, out: Path, hash_seed: int) -> dict[str, Any]:
@@ -45,7 +35,7 @@ def plan_once(problem: str, seed: int, out: Path, hash_seed: int) -> dict[str, A
     env = {**os.environ, "PYTHONHASHSEED": str(hash_seed)}
     subprocess.run([sys.executable, "-m", "planner", "plan", problem, "--seed", str(seed), "-o", str(out)],
                    cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=HANG_GUARD_S)
-    return strip_timing(json.loads(out.read_text()))
+    return without_timing(json.loads(out.read_text()))
 
 
 def _hog() -> None:  # pragma: no cover - a busy loop in a child process

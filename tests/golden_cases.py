@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.files.path_file import without_timing
+
 GOLDEN = Path(__file__).resolve().parent / "golden"
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 SEEDS = (0, 1, 2)
@@ -38,11 +40,6 @@ INSPECTION_BUDGETS = {
 EXTRA_OPTIONS = {"viewpoint-tour": {"connect_time_s": TIME_CAP_S, "smooth_time_s": TIME_CAP_S}}
 #: (problem, smoothing method) pairs whose smoothed path is recorded too.
 SMOOTHED = (("room_motion", "all"), ("room_inspection", "shortcut"))
-#: Keys holding wall-clock measurements, dropped wherever they occur.
-TIMING_KEYS = frozenset({"time_s", "smooth_time_s", "first_solution_s", "build_time_s", "solve_time_s", "progress",
-                         "times", "stage_times"})
-
-
 @dataclass(frozen=True)
 class Case:
     """One recorded run: a planner on a problem with a seed, optionally smoothed after."""
@@ -77,15 +74,6 @@ def cases() -> list[Case]:
     return out
 
 
-def strip_timing(value: Any) -> Any:
-    """``value`` without the keys of :data:`TIMING_KEYS`, at any depth."""
-    if isinstance(value, dict):
-        return {k: strip_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
-    if isinstance(value, list):
-        return [strip_timing(v) for v in value]
-    return value
-
-
 def run_case(case: Case) -> str:
     """The canonical text of ``case``'s path file (timing fields dropped)."""
     from planner.app.registry import run_planner
@@ -112,4 +100,4 @@ def path(case: Case) -> Path:
 
 def to_text(data: dict[str, Any]) -> str:
     """Canonical JSON text: sorted keys, full float precision."""
-    return json.dumps(strip_timing(data), indent=1, sort_keys=True, allow_nan=True) + "\n"
+    return json.dumps(without_timing(data), indent=1, sort_keys=True, allow_nan=True) + "\n"

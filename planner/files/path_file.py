@@ -30,7 +30,18 @@ if TYPE_CHECKING:
 
 #: Path-file fields holding wall-clock measurements: the only ones that differ between two
 #: runs with the same seed.
-TIMING_FIELDS = ("time_s", "smooth_time_s")
+TIMING_FIELDS = ("time_s", "smooth_time_s", "first_solution_s", "progress", "build_time_s", "solve_time_s",
+                 "times", "stage_times")
+
+
+def without_timing(value: Any) -> Any:
+    """A path-file object (or any part of one) without :data:`TIMING_FIELDS`, at any depth: what
+    two runs with the same seed must agree on."""
+    if isinstance(value, dict):
+        return {k: without_timing(v) for k, v in value.items() if k not in TIMING_FIELDS}
+    if isinstance(value, list):
+        return [without_timing(v) for v in value]
+    return value
 
 
 def read_path(path: str | Path, n_joints: int) -> np.ndarray:
