@@ -29,16 +29,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
+from benchlib import run_preset
+
 from planner.app import experiments as ex
-from planner.app.progress import ProgressBar
-from planner.app.records import is_error
-from planner.app.runners import make_runner
 
 log = logging.getLogger("bench_inspection")
 
@@ -106,19 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     for missing in sorted(set(args.problems) - set(problems)):
         log.warning("skipping missing problem file %s", missing)
     specs = grid_specs(args, problems)
-    load0, t0 = os.getloadavg()[0], time.perf_counter()
-    with make_runner(args.scheduler, min(args.workers, len(specs))) as runner, \
-            ProgressBar("bench_inspection") as bar:
-        where = runner.description
-        records = ex.run_experiments(specs, runner=runner, out_dir=args.out, progress=bar)
-    if args.out is not None:
-        ex.write_outputs(args.out, records, plots=False, write_runs=False, baseline=ABLATION_BASE.label)
-    print(f"{args.seeds} seeds, time limit {args.time_limit:g} s, on {where}, "
-          f"{time.perf_counter() - t0:.0f} s in all; load average {load0:.1f} at the start, "
-          f"{os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
-    summaries = ex.summarise(records, coverage_at=args.coverage_at)
-    print(ex.summary_table(summaries, baseline=ABLATION_BASE.label), end="")
-    return 1 if any(is_error(r) or not r["agrees"] for r in records) else 0
+    return run_preset("bench_inspection", specs, args, ABLATION_BASE.label, coverage_at=args.coverage_at)
 
 
 if __name__ == "__main__":

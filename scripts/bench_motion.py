@@ -25,15 +25,12 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
-import time
 from pathlib import Path
 
+from benchlib import run_preset
+
 from planner.app import experiments as ex
-from planner.app.progress import ProgressBar
-from planner.app.records import is_error
-from planner.app.runners import make_runner
 
 log = logging.getLogger("bench_motion")
 
@@ -73,18 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         log.warning("skipping missing problem file %s", missing)
     settings = [s for s in SETTINGS if s.label in args.settings]
     specs = ex.make_specs(problems, settings, range(args.seeds), {"max_time_s": args.time_limit})
-    load0, t0 = os.getloadavg()[0], time.perf_counter()
-    with make_runner(args.scheduler, min(args.workers, len(specs))) as runner, \
-            ProgressBar("bench_motion") as bar:
-        where = runner.description
-        records = ex.run_experiments(specs, runner=runner, out_dir=args.out, progress=bar)
-    if args.out is not None:
-        ex.write_outputs(args.out, records, plots=False, write_runs=False, baseline=BASELINE.label)
-    print(f"{args.seeds} seeds, time limit {args.time_limit:g} s, on {where}, "
-          f"{time.perf_counter() - t0:.0f} s in all; load average {load0:.1f} at the start, "
-          f"{os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
-    print(ex.summary_table(ex.summarise(records), baseline=BASELINE.label), end="")
-    return 1 if any(is_error(r) or not r["agrees"] for r in records) else 0
+    return run_preset("bench_motion", specs, args, BASELINE.label)
 
 
 if __name__ == "__main__":
