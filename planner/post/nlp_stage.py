@@ -26,6 +26,10 @@ INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "Restoration_Fai
 #: Least time (seconds) left on the deadline for building a new NLP (a build of an inspection
 #: NLP takes up to about a second on this machine and cannot be interrupted).
 MIN_BUILD_WINDOW_S = 1.5
+#: Most kept views the NLP takes (a count, so the seed still decides): on iris_like (400 points,
+#: about 390 kept) one solve ran into its 10 s cap and no solution was kept, 25 s in all; such
+#: paths get the shortcut stages only.
+MAX_KEPT_VIEWS = 64
 
 
 @dataclass(frozen=True)
@@ -178,6 +182,10 @@ class _NlpRun:
         self.options = options
         self.posed = pose(problem, self.path, self.rule.required_mask, options)
         structure = (problem, self.posed.n_waypoints, self.posed.keepers, options)
+        if len(self.posed.keepers) > MAX_KEPT_VIEWS:
+            self.nlp = None
+            self.notes.append(f"{len(self.posed.keepers)} kept views > {MAX_KEPT_VIEWS}: no NLP")
+            return
         if built_path_nlp(*structure) is None and self.deadline.remaining() < MIN_BUILD_WINDOW_S:
             self.nlp, self.hit = None, True
             self.notes.append(f"N={self.posed.n_waypoints}: not built, {self.deadline.remaining():.2f} s left")
