@@ -99,7 +99,7 @@ class Outcome:
         result then depends on machine speed), else ``None``."""
         hit = self.result.extra.get("budget_hit")
         if hit is None and self.smoothing is not None:
-            hit = getattr(self.smoothing, "budget_hit", None)
+            hit = self.smoothing.budget_hit
         return hit
 
     @property
