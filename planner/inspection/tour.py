@@ -165,6 +165,11 @@ class TourOptions:
         The leg planner when none is passed to :func:`plan_viewpoint_tour`.
     roadmap_neighbours
         Nearest candidates every candidate is joined to (:attr:`LegMode.ROADMAP`).
+    roadmap_connect_iterations
+        RRT-Connect iteration budget of one search between roadmap components
+        (:attr:`LegMode.ROADMAP`; the roadmap and the frontier samples join most components for
+        free, so a long search mostly delays the next round: on the iris-like scene 300
+        iterations kept the first second at about 65 % of the viewable points).
     searches_per_round
         Legs per round the leg planner may search for (RRT-Connect) when its cheap attempts fail
         (a viewpoint whose search fails is banned, one left without a search is skipped), and
@@ -208,6 +213,7 @@ class TourOptions:
     tour_passes: int = 20
     leg_mode: LegMode = LegMode.AUTO
     roadmap_neighbours: int = 6
+    roadmap_connect_iterations: int = 100
     searches_per_round: int = 2
     connect_time_s: float = 10.0
     connect_iterations: int = 300
@@ -228,7 +234,8 @@ class TourOptions:
                      "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours"):
+        for name in ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
+                     "roadmap_connect_iterations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not 0.0 <= self.min_improvement < 1.0:
@@ -451,7 +458,10 @@ class _TourRun:
         if mode is LegMode.AUTO:
             mode = LegMode.ROADMAP if rate >= AUTO_ROADMAP_RATE else LegMode.DIRECT
         if mode is LegMode.ROADMAP:
-            self.legs = RoadmapLegs(self.problem, self.legs, self.options.roadmap_neighbours)
+            o = self.options
+            fallback = DirectOrConnect(self.problem, replace(o.legs, connect_iterations=o.roadmap_connect_iterations),
+                                       self.rng)
+            self.legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours)
         self.leg_mode = mode
         log.debug("legs: %s (%.3f of the first samples are candidates)", mode.value, rate)
 
