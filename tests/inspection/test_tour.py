@@ -152,10 +152,31 @@ def test_unseeable_points_are_reported(room):
 
 @pytest.mark.parametrize("kwargs", [{"coverage": 0.0}, {"ik_per_point": 0}, {"connect_time_s": 0.0},
                                     {"max_iterations": 0}, {"random_samples": -1}, {"local_sigma": -1.0},
-                                    {"min_improvement": 1.0}, {"route": "nope"}, {"leg_mode": "nope"}])
+                                    {"min_improvement": 1.0}, {"route": "nope"}, {"leg_mode": "nope"},
+                                    {"roadmap_connect_iterations": 0}])
 def test_bad_options(kwargs):
     with pytest.raises(ValueError):
         TourOptions(**kwargs)
+
+
+def test_roadmap_searches_use_their_own_iteration_budget(room):
+    """The roadmap's fallback searches between components get ``roadmap_connect_iterations``;
+    the direct leg planner keeps ``connect_iterations``."""
+    from planner.inspection.tour import _TourRun
+
+    options = TourOptions(connect_iterations=300, roadmap_connect_iterations=7)
+    deadline = Deadline.until(float("inf"))
+    direct = _TourRun(room, replace_mode(options, LegMode.DIRECT), np.random.default_rng(0), 0.0, deadline, None)
+    direct._pick_legs(1.0)
+    assert direct.legs.options.connect_iterations == 300
+    roadmap = _TourRun(room, options, np.random.default_rng(0), 0.0, deadline, None)
+    roadmap._pick_legs(1.0)
+    assert roadmap.leg_mode is LegMode.ROADMAP
+    assert roadmap.legs.fallback.options.connect_iterations == 7
+
+
+def replace_mode(options: TourOptions, mode: LegMode) -> TourOptions:
+    return dataclasses.replace(options, leg_mode=mode)
 
 
 def test_no_inspection_points_is_a_failed_result():
