@@ -117,9 +117,11 @@ class TourOptions:
     Attributes
     ----------
     max_time_s
-        Wall-clock cap (seconds) of the whole run.
+        Wall-clock cap (seconds) of the whole run: a safety net far above what the rounds take
+        (about 10 s for iris_like's 10 rounds, under 1 s for the room), so that the rounds decide
+        and a seed gives the same path on a busy machine; ``--time-limit`` is the way to bound a run.
     max_iterations
-        Rounds at most (route, legs, shortcut, more candidates).
+        Rounds at most (route, legs, shortcut, more candidates); the count that ends long runs.
     coverage
         Target fraction of the points in ``(0, 1]``; ``None``: the problem's target.
     improve_rounds
@@ -190,8 +192,8 @@ class TourOptions:
         Viewpoint-solver options; ``None``: :data:`TOUR_VIEWPOINT`.
     """
 
-    max_time_s: float = 10.0
-    max_iterations: int = 50
+    max_time_s: float = 60.0
+    max_iterations: int = 10
     coverage: float | None = None
     improve_rounds: int = 0
     min_improvement: float = 0.02
