@@ -274,10 +274,7 @@ def run_planner(problem: Problem, kind: PlannerKind | str = DEFAULT_MOTION_PLANN
     ValueError
         Unknown planner or option, or a bad option value (raised before planning starts).
     """
-    kind = planner_kind(kind)
-    opts = make_options(kind, options)
-    rng = np.random.default_rng(seed)
-    return kind.entry.runner(problem, opts, rng, deadline=deadline)
+    return planner_with(planner_kind(kind).entry.runner)(problem, kind, options, seed, deadline)
 
 
 def planner_with(runner: Runner) -> Callable[..., PlanResult]:

@@ -539,7 +539,8 @@ class _TourRun:
             point, ref = int(todo[k]), int(refs[int(np.argmin(gap[k]))])
             self.ik_tries[point] += 1
             self.ik_solves += 1
-            r = self.solver.solve(self.vis.points[point], q_ref=self.pool.configs[ref], rng=self.rng)
+            r = self.solver.solve(self.vis.points[point], q_ref=self.pool.configs[ref], rng=self.rng,
+                                  deadline=self.deadline)
             if r.success:
                 found.append(r.config)
         if found:
