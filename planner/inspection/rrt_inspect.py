@@ -388,7 +388,7 @@ class _InspectionRun:
         if target in self.pending:
             return target, self.pending.pop(target)  # the tree got closer last time: aim again
         self.solves += 1
-        res = self.solver.solve(self.points[target], q_ref=q_best, rng=self.rng)
+        res = self.solver.solve(self.points[target], q_ref=q_best, rng=self.rng, deadline=self.deadline)
         self.time_hit |= solve_hit_time(res)
         if res.success:
             return target, res.config

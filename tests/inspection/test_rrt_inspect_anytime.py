@@ -33,29 +33,17 @@ def room():
     return load_problem(ROOM)
 
 
-class CancelAfterChecks:
-    """A caller's deadline that cancels itself on its ``checks``-th :meth:`expired` call.
+def _cancel_at_iteration(mp: pytest.MonkeyPatch, deadline: Deadline, iteration: int, on_cancel=None) -> None:
+    """Make the run cancel ``deadline`` when it starts iteration ``iteration`` (a known point of
+    the run, not a wall-clock time); ``on_cancel()`` is called instead of cancelling when given."""
+    real_iterate = rrt_inspect._InspectionRun._iterate
 
-    It stands in for :class:`Deadline` (same methods), so a test cancels a run at a known
-    iteration instead of at a wall-clock time.
-    """
+    def iterate(run):
+        if run.iterations == iteration:
+            (on_cancel or (lambda: deadline.cancel("test cancel")))()
+        return real_iterate(run)
 
-    def __init__(self, checks: int) -> None:
-        self.left = checks
-        self.inner = Deadline()
-
-    def within(self, seconds: float) -> CancelAfterChecks:
-        return self
-
-    def expired(self) -> bool:
-        self.left -= 1
-        if self.left <= 0:
-            self.inner.cancel("test cancel")
-        return self.inner.expired()
-
-    @property
-    def cancelled(self) -> str | None:
-        return self.inner.cancelled
+    mp.setattr(rrt_inspect._InspectionRun, "_iterate", iterate)
 
 
 def _recheck(problem, result):
@@ -78,28 +66,41 @@ def _assert_monotone(progress):
         assert c1 > c0 or (c1 == pytest.approx(c0) and k1 < k0)
 
 
-def test_cancel_mid_run_returns_best_path_at_once(room):
-    checks = 151
+def test_cancel_mid_run_returns_best_path_at_once(room, monkeypatch):
+    cancel_at = 150
+    deadline = Deadline()
+    _cancel_at_iteration(monkeypatch, deadline, cancel_at)
     res = plan_inspection(room, InspectionOptions(max_iterations=100_000, max_time_s=NO_TIME_LIMIT_S),
-                          np.random.default_rng(3), deadline=CancelAfterChecks(checks))
+                          np.random.default_rng(3), deadline=deadline)
     assert res.status is Status.TIMEOUT
     assert res.reason == "stopped: test cancel"
-    assert res.iterations == checks - 1  # the first check after the cancel ends the run
+    assert res.iterations == cancel_at  # the iteration under way finishes; no new one starts
     assert res.extra["budget_hit"] == "time"
     rep = _recheck(room, res)
     assert 0.0 < rep.coverage < 1.0 and len(res.path) > 1
 
 
+def test_viewpoint_solves_take_the_runs_deadline(room, monkeypatch):
+    """A solve started after the cancel gets the cancelled deadline and returns at once."""
+    deadline = Deadline()
+    seen = []
+    real_solve = ViewpointSolver.solve
+
+    def solve(self, target, *args, **kwargs):
+        seen.append(kwargs.get("deadline"))
+        return real_solve(self, target, *args, **kwargs)
+
+    monkeypatch.setattr(ViewpointSolver, "solve", solve)
+    plan_inspection(room, InspectionOptions(max_iterations=400, max_time_s=NO_TIME_LIMIT_S),
+                    np.random.default_rng(3), deadline=deadline)
+    assert seen and all(d is not None for d in seen)
+    deadline.cancel("test cancel")
+    assert all(d.expired() for d in seen)  # every solve's deadline is (a share of) the run's
+
+
 def test_cancel_from_another_thread(room):
     deadline = Deadline()
     started = threading.Event()
-    real_iterate = rrt_inspect._InspectionRun._iterate
-
-    def iterate(run):
-        if run.iterations == 20:
-            started.set()
-        return real_iterate(run)
-
     out = {}
 
     def work():
@@ -107,7 +108,7 @@ def test_cancel_from_another_thread(room):
                                      np.random.default_rng(3), deadline=deadline)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(rrt_inspect._InspectionRun, "_iterate", iterate)
+        _cancel_at_iteration(mp, deadline, 20, on_cancel=started.set)
         worker = threading.Thread(target=work, daemon=True)
         worker.start()
         assert started.wait(NO_TIME_LIMIT_S)
