@@ -8,7 +8,7 @@ import math
 from typing import Any
 
 from planner.app.cli.common import COST_DIGITS, COST_UNIT, EXIT_INVALID, EXIT_OK, check_writable, same_file
-from planner.app.cli.session import StopOnSignal, command_deadline
+from planner.app.cli.session import PATH_FILE_RESERVE_S, StopOnSignal, command_deadline
 from planner.app.pipeline import Outcome, PlannerFn, default_kind, plan
 from planner.app.registry import PlannerKind, make_options, option_names, planner_with, run_planner
 from planner.core.metrics import Metric
@@ -29,8 +29,8 @@ _PLAN_FLAGS = {"time_limit": "max_time_s", "max_iterations": "max_iterations", "
                "coverage": "coverage"}
 
 
-#: Seconds of a ``--time-limit`` kept for writing the path file, a picture, an animation.
-PATH_FILE_RESERVE_S = 0.1
+#: Seconds of a ``--time-limit`` kept for writing a picture, an animation (the path file:
+#: :data:`~planner.app.cli.session.PATH_FILE_RESERVE_S`).
 PLOT_RESERVE_S = 1.0
 GIF_RESERVE_S = 2.0
 

@@ -25,6 +25,8 @@ log = logging.getLogger(__name__)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: Exit status of a command stopped by signal ``s`` is this plus ``s`` (the shell's convention).
 SIGNAL_EXIT_BASE = 128
+#: Seconds of a ``--time-limit`` kept for writing the path file.
+PATH_FILE_RESERVE_S = 0.1
 #: Linux: ``/proc/self/stat`` field (1-based) holding the process start time in clock ticks.
 _STAT_STARTTIME_FIELD = 22
 
