@@ -67,10 +67,11 @@ class MetricKeys:
         if self.metric is Metric.CSPACE:
             d = joint_delta(self.arm, qa, qb)
             return np.sqrt((d * d).sum(axis=-1))
-        diff = ka - kb
+        sq = ka - kb
+        sq *= sq  # squared coordinate differences: np.hypot is several times slower
         if self.metric is Metric.EE:
-            return np.hypot(diff[..., 0], diff[..., 1])
-        return np.hypot(diff[..., 0::2], diff[..., 1::2]).sum(axis=-1)
+            return np.sqrt(sq[..., 0] + sq[..., 1])
+        return np.sqrt(sq[..., 0::2] + sq[..., 1::2]).sum(axis=-1)
 
 
 class NeighbourIndex:

@@ -4,7 +4,8 @@ Each growth round adds a batch of valid nodes to a :class:`~planner.motion.roadm
 (uniform samples screened by the bounds, plus Gaussian and bridge-test samples near obstacles
 and in narrow passages; one validity call per chunk), connects every node to its exact ``k``
 nearest neighbours under the planning metric, and queries it: the start and the goal states
-(:func:`planner.motion.goals.make_goal_region`) join as temporary nodes, Dijkstra finds the
+(closed-form inverse kinematics for a position goal,
+:meth:`~planner.motion.roadmap_sampling.NodeSampler.reaching`) join as temporary nodes, Dijkstra finds the
 shortest path, and only that path's unchecked edges are certified, in ONE batched motion call;
 invalid edges leave the graph and the search repeats. A query that finds no path grows the
 roadmap by another batch. The returned path's every motion is certified in path order.
@@ -29,7 +30,9 @@ from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status, Tree
 from planner.motion.goals import GoalMode, GoalRegion, make_goal_region
 from planner.motion.roadmap import Roadmap, RoadmapOptions
+from planner.motion.roadmap_sampling import NodeSampler
 from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
+from planner.motion.space import JointSpace
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +42,10 @@ PLANNER_NAME = "prm"
 DEFAULT_ROUNDS = 12
 #: Largest batch, as a multiple of the first (geometric growth stops growing there).
 MAX_BATCH_SCALE = 64.0
+#: Closed-form IK draws (of joints 2..n-1) per wanted goal state before giving up (a count).
+IK_DRAWS_PER_SOLUTION = 1024
+#: Goal states closer than this (radians, cspace norm) to an earlier one are dropped.
+IK_SEPARATION = 0.1
 
 
 @dataclass(frozen=True)
@@ -81,13 +88,15 @@ class PrmOptions:
         before it is certified; ``None``: the motion checker's resolution.
     screen_around
         The screen of a candidate path also takes every unknown edge at its nodes.
+    eager_points
+        States of every new edge checked when it is made (one call per batch; ``0``: fully lazy).
     metric
         Planning metric of the neighbours and edge weights; ``None``: the problem's cost metric.
     goal_mode
         ``POSITION``: roadmap nodes whose end effector reaches the goal count as goals too;
         ``CONFIG``: only the goal states do.
     ik_solutions
-        Goal states computed by inverse kinematics for a position-only goal.
+        Goal states computed by (closed-form) inverse kinematics for a position-only goal.
     """
 
     max_time_s: float = 10.0
@@ -105,9 +114,10 @@ class PrmOptions:
     max_searches: int = 500
     screen_resolution: float | None = None
     screen_around: bool = True
+    eager_points: int = 1
     metric: Metric | None = None
     goal_mode: GoalMode = GoalMode.POSITION
-    ik_solutions: int = 4
+    ik_solutions: int = 12
 
     def __post_init__(self) -> None:
         check_budgets(self.max_time_s, self.max_iterations)
@@ -126,7 +136,7 @@ class PrmOptions:
                               gaussian_std=self.gaussian_std, bridge_std=self.bridge_std, focus_std=self.focus_std,
                               neighbours=self.neighbours, max_draws=self.max_draws,
                               max_searches=self.max_searches, screen_resolution=self.screen_resolution,
-                              screen_around=self.screen_around, metric=metric)
+                              screen_around=self.screen_around, eager_points=self.eager_points, metric=metric)
 
 
 def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,
@@ -157,12 +167,34 @@ def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random
     rng = rng if rng is not None else np.random.default_rng()
     t0 = time.perf_counter()
     try:
-        goal = make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
+        goal = goal_region(problem, rng, options)
     except ValueError as exc:
         return failed_result(problem, PLANNER_NAME, options, str(exc), t0)
     if roadmap is None:
         roadmap = Roadmap(problem, options.roadmap_options(options.metric or problem.cost_metric), rng)
     return _PrmRun(problem, options, goal, roadmap, t0, resolve(deadline, options.max_time_s)).solve()
+
+
+def goal_region(problem: Problem, rng: np.random.Generator, options: PrmOptions) -> GoalRegion:
+    """The goal region of ``problem``: its goal configuration, or up to ``options.ik_solutions``
+    valid closed-form IK states of its goal position (the damped-least-squares solver of
+    :func:`~planner.motion.goals.make_goal_region` when the closed form finds none).
+
+    Raises
+    ------
+    ValueError
+        The problem has no goal, or no valid configuration reaches the goal position.
+    """
+    goal = problem.goal
+    if goal is None or goal.config is not None:
+        return make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
+    sampler = NodeSampler(JointSpace(problem.arm), problem.validity, rng)
+    configs = sampler.reaching(goal.position, options.ik_solutions, options.ik_solutions * IK_DRAWS_PER_SOLUTION,
+                               IK_SEPARATION)
+    if not len(configs):
+        return make_goal_region(problem, rng, options.goal_mode, options.ik_solutions)
+    return GoalRegion(arm=problem.arm, position=np.asarray(goal.position, dtype=float),
+                      tolerance=float(goal.tolerance), configs=configs, mode=options.goal_mode)
 
 
 def runner_with(roadmap: Roadmap) -> Callable[..., PlanResult]:

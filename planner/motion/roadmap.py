@@ -111,6 +111,11 @@ class RoadmapOptions:
     screen_around
         The screen of a candidate path also takes every unknown edge at its nodes (one call
         either way; spares later searches the invalid edges next to the path).
+    eager_points
+        States of every new edge (evenly spaced inside it) checked when the edge is made, all in
+        one validity call per growth batch; an edge failing there is invalid before any search
+        (``0``: none, fully lazy). One state per edge removes most edges that would fail later
+        for a fraction of the cost of finding them one search at a time.
     metric
         The planning metric (neighbours and edge weights).
     """
@@ -127,6 +132,7 @@ class RoadmapOptions:
     max_searches: int = 500
     screen_resolution: float | None = None
     screen_around: bool = True
+    eager_points: int = 1
     metric: Metric = Metric.JOINTS
 
     def __post_init__(self) -> None:
@@ -136,6 +142,8 @@ class RoadmapOptions:
                 raise ValueError(f"{name} must be an integer >= 0 nodes, got {getattr(self, name)!r}")
         if self.samples + self.gaussian + self.bridge < 1:
             raise ValueError("a roadmap batch needs at least one node (samples + gaussian + bridge >= 1)")
+        if isinstance(self.eager_points, bool) or self.eager_points < 0:
+            raise ValueError(f"eager_points must be an integer >= 0 states, got {self.eager_points!r}")
         for name in ("neighbours", "max_draws", "max_searches"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
@@ -273,7 +281,20 @@ class Roadmap:
         self.weight, self.status = weight[first], status[first]
         fresh = np.flatnonzero(first >= len(self.status) - len(w))
         a, b = self.nodes[self.pairs[fresh, 0]], self.nodes[self.pairs[fresh, 1]]
-        self.status[fresh[folds(self.problem.arm, a, b)]] = INVALID
+        self.status[fresh[self._eager_invalid(a, b)]] = INVALID
+
+    def _eager_invalid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Which new edges ``a -> b`` ``(E, n)`` each are invalid by the checks made when an edge
+        is made: folding, and ``options.eager_points`` evenly spaced states (one validity call)."""
+        bad = folds(self.problem.arm, a, b)
+        points = self.options.eager_points
+        live = np.flatnonzero(~bad)
+        if points and len(live):
+            t = np.arange(1, points + 1) / (points + 1)
+            states = self.space.interpolate(a[live, None, :], b[live, None, :], t[None, :])
+            ok = self.problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points).all(axis=1)
+            bad[live[~ok]] = True
+        return bad
 
     def certify(self, deadline: Deadline | None = None, chunk: int = 4096) -> int:
         """Certify every uncertified edge both ways (offline, for a multi-query roadmap): screen
@@ -397,8 +418,14 @@ class Roadmap:
             targets = np.concatenate((targets, np.flatnonzero(goal_test(self.nodes))))
         stats = LazyStats()
         tests = self._tests(graph, states)
-        # the query's own edges are all new: screen them in one call before the first search
-        prescreen(graph, np.arange(len(self.pairs), len(graph.pairs)), tests, stats)
+        # the query's own edges are all new: the cheap checks of new edges (one call) before the
+        # first search, or, fully lazy, the whole screen
+        own = np.arange(len(self.pairs), len(graph.pairs))
+        if self.options.eager_points:
+            p = graph.pairs[own]
+            graph.invalidate(own[self._eager_invalid(states[p[:, 0]], states[p[:, 1]])])
+        else:
+            prescreen(graph, own, tests, stats)
         nodes = lazy_shortest(graph, n, targets, tests, self.options.max_searches, deadline, stats,
                               self.options.screen_around)
         self._learn(graph)

@@ -7,7 +7,10 @@ the validity checker decides), which on a corner-based arm rejects about nine dr
 the expensive check.
 
 Focus samples are Gaussian around given states (a query's start and goal states), so a goal deep
-in a pocket gets roadmap nodes next to it. Gaussian samples (Boor, Overmars and van der Stappen's
+in a pocket gets roadmap nodes next to it. Goal states of a position goal come from closed-form
+inverse kinematics (:meth:`NodeSampler.reaching`): joints 2..n-1 drawn uniformly, joints 0 and 1
+solved exactly (both elbow branches), so a batch of candidates costs two validity-free
+trigonometric passes and one validity call. Gaussian samples (Boor, Overmars and van der Stappen's
 Gaussian sampler) keep the valid state of a pair ``(q, q + N(0, std^2))`` with exactly one valid
 state: nodes close to obstacles. Bridge-test samples (Hsu et al.) keep the valid midpoint of an
 invalid pair: nodes inside narrow passages.
@@ -20,7 +23,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from planner.core.arm import Arm
 from planner.core.budget import Deadline
+from planner.core.metrics import joint_delta, normalise
 from planner.core.validity import ArmValidity
 from planner.motion.space import JointSpace
 
@@ -30,6 +35,8 @@ DRAW_CHUNK, MIN_CHUNK = 4096, 64
 CHUNK_MARGIN = 1.25
 #: Round-off slack (workspace units) of the bounds screen; the validity checker decides exactly.
 BOUNDS_SLACK = 1e-9
+#: Closed-form IK candidates (each gives two elbow branches) drawn per validity call.
+IK_CHUNK = 256
 
 
 class NodeSampler:
@@ -147,6 +154,29 @@ class NodeSampler:
 
         return self._collect(count, max_draws, draw)
 
+    def reaching(self, position: np.ndarray, count: int, max_draws: int, min_separation: float) -> np.ndarray:
+        """Up to ``count`` valid states whose end effector is exactly at ``position`` ``(2,)``
+        (workspace units), pairwise at least ``min_separation`` apart (radians, cspace norm), in
+        the order drawn: ``(m, n)``. Closed form (see :func:`reach_states`), at most ``max_draws``
+        draws of joints 2..n-1 (each gives two candidates); ``(0, n)`` for a one-link arm or an
+        unreachable position."""
+        if self.space.dimension < 2:
+            return np.zeros((0, self.space.dimension))
+        target = np.asarray(position, dtype=float)
+        found: list[np.ndarray] = []
+        have = drawn = 0
+        while have < count and drawn < max_draws and not self.deadline.expired():
+            chunk = min(IK_CHUNK, max_draws - drawn)
+            rest = self.rng.uniform(self.space.low[2:], self.space.high[2:], size=(chunk, self.space.dimension - 2))
+            self.draws += chunk
+            drawn += chunk
+            q = reach_states(self.arm, target, rest)
+            q = q[self.space.satisfies_bounds(q)]
+            q = q[self.validity.is_valid(q)] if len(q) else q
+            found = [spread(np.vstack((*found, q)), count, min_separation, self.arm)]
+            have = len(found[0])
+        return _first(found, count, self.space.dimension)
+
     def bridge(self, count: int, std: float, max_draws: int) -> np.ndarray:
         """Up to ``count`` valid midpoints of invalid pairs ``(q, q + N(0, std^2))`` (bridge test)."""
 
@@ -162,6 +192,47 @@ class NodeSampler:
             return mid[~ok[:m] & ~ok[m: 2 * m] & ok[2 * m:]]
 
         return self._collect(count, max_draws, draw)
+
+
+def reach_states(arm: Arm, target: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """Configurations ``(2B, n)`` putting the end effector exactly at ``target``, given joints
+    2..n-1 ``rest`` ``(B, n - 2)`` (radians): both elbow branches of joint 1 (rows ``0..B-1`` and
+    ``B..2B-1``), joint 0 then turning the chain onto the target; rows where no joint-1 angle
+    reaches are dropped. Free joints wrapped to ``[-pi, pi)``; joint limits are not applied.
+
+    In link 1's frame the chain beyond joint 1 ends at ``v = L1 + sum_k L_k e^{i(q_2 + .. + q_k)}``
+    (complex numbers), so ``|L0 + e^{i q1} v| = r`` (``r``: the target's distance from the base)
+    fixes ``cos(q1 + arg v)``.
+    """
+    links = np.asarray(arm.links)
+    heading = np.concatenate((np.zeros((len(rest), 1)), np.cumsum(rest, axis=1)), axis=1)
+    v = (links[1:] * np.exp(1j * heading)).sum(axis=1)
+    offset = complex(target[0] - arm.base[0], target[1] - arm.base[1])
+    r, mag = abs(offset), np.abs(v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = (r * r - links[0] ** 2 - mag * mag) / (2.0 * links[0] * mag)
+    keep = np.abs(c) <= 1.0
+    v, c, rest = v[keep], c[keep], rest[keep]
+    branch = np.arccos(c)
+    q1 = np.concatenate((branch, -branch)) - np.tile(np.angle(v), 2)
+    tip = links[0] + np.exp(1j * q1) * np.tile(v, 2)
+    q0 = np.angle(offset) - np.angle(tip) - arm.base_angle
+    return normalise(arm, np.column_stack((q0, q1, np.tile(rest, (2, 1)))))
+
+
+def spread(q: np.ndarray, count: int, min_separation: float, arm: Arm) -> np.ndarray:
+    """Up to ``count`` rows of ``q`` kept greedily in order, each at least ``min_separation``
+    (radians, cspace norm) from every row kept before it (one vectorised pass per kept row)."""
+    if len(q) < 2 or min_separation <= 0.0:
+        return q[:count]
+    alive = np.ones(len(q), dtype=bool)
+    kept: list[int] = []
+    while len(kept) < count and alive.any():
+        i = int(np.argmax(alive))
+        kept.append(i)
+        d = joint_delta(arm, q[i], q)
+        alive &= (d * d).sum(axis=1) >= min_separation * min_separation
+    return q[kept]
 
 
 def _first(parts: list[np.ndarray], count: int, dimension: int) -> np.ndarray:
