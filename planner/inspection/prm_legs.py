@@ -1,0 +1,361 @@
+"""A leg planner on the motion roadmap: tour legs and leg costs from one lazy PRM of the world.
+
+:class:`PrmLegs` implements :class:`planner.inspection.legs.LegPlanner` on one
+:class:`planner.motion.roadmap.Roadmap` of the problem's (arm, world, cost metric), built on first
+use (or passed in, e.g. loaded from a ``planner roadmap build`` file) and shared by every leg of
+the run, so what one leg learns about the roadmap's edges every later leg reuses.
+
+Every configuration the tour asks about is *attached* to its ``attach`` nearest roadmap nodes
+(the problem's cost metric) by lazy edges: not checked until a search uses them, and what a
+search learns about them is kept.
+
+``costs(sources, targets)``
+    The length of the shortest roadmap path ``source -> attach node -> ... -> attach node ->
+    target`` over every edge not known to be invalid (true metric lengths, one multi-source
+    Dijkstra for all source rows: a virtual node per source joined to its attach nodes), or the
+    straight-line distance where the direct motion is known to be valid; ``inf`` between
+    components. Never below the straight-line distance; for a pair :meth:`PrmLegs.connect`
+    joined, the cost of the path it returned (nothing learned since).
+``quick(sources, targets)``
+    The direct motions (one batched motion check), then for each leg that fails a lazy roadmap
+    search of at most ``quick_searches`` Dijkstra rounds (each one batched screen and one
+    batched certified motion check).
+``connect(a, b, deadline)``
+    :meth:`quick`, then (while the deadline lasts) a lazy search of ``connect_searches`` rounds;
+    when the roadmap does not join them, it grows (a batch of ``grow_scale`` times the roadmap's
+    counts, focused on ``a`` and ``b``) and searches again, ``grow_batches`` times at most.
+
+Every random choice (the roadmap's samples) comes from the one generator passed in, and the work
+is bounded by counts (roadmap batches, searches), so the seed decides the legs; the deadline only
+caps connect's searches and growth (:attr:`PrmLegs.time_capped` counts when it bound).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from planner.core.budget import Deadline
+from planner.core.metrics import distance
+from planner.core.problem import Problem
+from planner.motion.lazy_graph import INVALID, UNKNOWN, EdgeTests, Layout, LazyGraph, LazyStats, lazy_shortest
+from planner.motion.roadmap import MIN_WEIGHT, Roadmap, RoadmapOptions, folds
+
+log = logging.getLogger(__name__)
+
+#: Interior states of an edge's motion the cheap screen tests (fractions of the motion), before
+#: the certified check.
+SCREEN_FRACTIONS = (0.25, 0.5, 0.75)
+#: Source rows per block of a cost matrix (bounds the ``(rows, targets, attach)`` temporary).
+COST_BLOCK = 64
+#: Cached Dijkstra rows at most (one per source configuration; all dropped when the graph changes).
+MAX_CACHED_ROWS = 4096
+#: Roadmap counts of a fresh roadmap for the tour (nodes per batch; half of
+#: :class:`~planner.motion.roadmap.RoadmapOptions`' defaults: the tour's legs are short and the
+#: roadmap grows where a leg needs it).
+TOUR_ROADMAP = RoadmapOptions(samples=500, gaussian=250, bridge=50)
+
+
+@dataclass(frozen=True)
+class PrmLegOptions:
+    """Options of :class:`PrmLegs`.
+
+    Attributes
+    ----------
+    roadmap
+        Growth and search options of a fresh roadmap (its ``metric`` is replaced by the
+        problem's cost metric); ``None``: :data:`TOUR_ROADMAP`. Not used with a roadmap passed in.
+    attach
+        Nearest roadmap nodes every configuration is attached to (lazy edges).
+    quick_searches
+        Dijkstra rounds of one leg's lazy search in :meth:`PrmLegs.quick` (each certifies the
+        candidate path in one batched check); the bound that keeps ``quick`` cheap.
+    connect_searches
+        Dijkstra rounds of one leg's lazy search in :meth:`PrmLegs.connect`, per roadmap batch.
+    grow_batches
+        Growth batches :meth:`PrmLegs.connect` may add when the roadmap does not join a leg.
+    grow_scale
+        Size of such a batch relative to the roadmap options' counts (dimensionless, ``> 0``).
+    """
+
+    roadmap: RoadmapOptions | None = None
+    attach: int = 10
+    quick_searches: int = 4
+    connect_searches: int = 200
+    grow_batches: int = 2
+    grow_scale: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("attach", "connect_searches"):
+            if isinstance(getattr(self, name), bool) or getattr(self, name) < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        for name in ("quick_searches", "grow_batches"):
+            if isinstance(getattr(self, name), bool) or getattr(self, name) < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
+        if not self.grow_scale > 0.0:
+            raise ValueError(f"grow_scale must be positive, got {self.grow_scale}")
+        if self.roadmap is not None and not isinstance(self.roadmap, RoadmapOptions):
+            raise ValueError(f"roadmap must be RoadmapOptions or None, got {type(self.roadmap).__name__}")
+
+
+class PrmLegs:
+    """Tour legs and leg costs from one lazy roadmap (see the module docstring).
+
+    Parameters
+    ----------
+    problem
+        Supplies the arm, the world, the checkers and the cost metric.
+    options
+        Attachment, search and growth budgets; ``None``: the defaults.
+    rng
+        Source of the roadmap's samples (build and growth); the run's one generator.
+    roadmap
+        A roadmap of this problem's arm and world in its cost metric (e.g. from
+        :func:`planner.motion.roadmap.load_roadmap`); ``None``: one is built on first use.
+
+    Attributes
+    ----------
+    direct, quick_joined, searched, grown, failed, time_capped
+        Counters: legs joined by the direct motion, by :meth:`quick`'s bounded roadmap search,
+        by :meth:`connect`'s longer search (growing the roadmap if need be); growth batches,
+        connections that failed, connections a deadline stopped.
+    """
+
+    def __init__(self, problem: Problem, options: PrmLegOptions | None = None,
+                 rng: np.random.Generator | None = None, roadmap: Roadmap | None = None) -> None:
+        if roadmap is not None and roadmap.metric is not problem.cost_metric:
+            raise ValueError(f"the roadmap plans in {roadmap.metric.value}, the problem's cost metric is "
+                             f"{problem.cost_metric.value}")
+        self.problem = problem
+        self.options = options or PrmLegOptions()
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self._roadmap = roadmap
+        n, k = problem.arm.n_joints, self.options.attach
+        self._ids: dict[bytes, int] = {}
+        self._configs = np.zeros((0, n))
+        # attachment of every known configuration: nearest roadmap nodes, metric lengths, edge statuses
+        self._att_idx = np.zeros((0, k), dtype=np.int64)
+        self._att_w = np.zeros((0, k))
+        self._att_status = np.zeros((0, k), dtype=np.int8)
+        #: Direct motions checked: configuration id -> {other id: valid}.
+        self._direct: dict[int, dict[int, bool]] = {}
+        self._rows: dict[int, np.ndarray] = {}
+        self._matrix: sp.csr_matrix | None = None
+        self._layout: tuple[np.ndarray, Layout] | None = None
+        self.stats = LazyStats()
+        self.direct = self.quick_joined = self.searched = self.grown = self.failed = self.time_capped = 0
+
+    # ------------------------------------------------------------------ the roadmap
+    @property
+    def roadmap(self) -> Roadmap:
+        """The roadmap (built with one batch on first use)."""
+        if self._roadmap is None:
+            opts = replace(self.options.roadmap or TOUR_ROADMAP, metric=self.problem.cost_metric)
+            self._roadmap = Roadmap.build(self.problem, opts, self.rng)
+            log.debug("leg roadmap: %d nodes, %d edges", len(self._roadmap), len(self._roadmap.pairs))
+        return self._roadmap
+
+    def _grow(self, focus: np.ndarray, deadline: Deadline) -> None:
+        """One growth batch focused on ``focus``; every attachment is recomputed."""
+        self.roadmap.grow(deadline, focus=focus, scale=self.options.grow_scale)
+        self.grown += 1
+        if len(self._configs):
+            self._att_idx, self._att_w = self._attach(self._configs)
+            self._att_status = np.full(self._att_idx.shape, UNKNOWN, dtype=np.int8)
+        self._changed()
+
+    def _changed(self) -> None:
+        """Forget what depends on the edges' statuses (the search graph and its Dijkstra rows)."""
+        self._matrix = None
+        self._rows.clear()
+
+    def _attach(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ``attach`` nearest roadmap nodes ``(B, attach)`` of ``configs`` and their distances
+        (``inf`` where the roadmap has fewer nodes)."""
+        k = self.options.attach
+        idx, d = self.roadmap.index.nearest(configs, k)
+        pad = k - idx.shape[1]
+        if pad:
+            idx = np.pad(idx, ((0, 0), (0, pad)))
+            d = np.pad(d, ((0, 0), (0, pad)), constant_values=np.inf)
+        return idx, d
+
+    def ids(self, configs: np.ndarray) -> np.ndarray:
+        """Ids ``(B,)`` of configurations ``(B, n)``; new ones are attached (one neighbour query)."""
+        configs = np.atleast_2d(np.asarray(configs, dtype=float))
+        keys = [c.tobytes() for c in configs]
+        fresh: list[int] = []
+        for k, key in enumerate(keys):
+            if key not in self._ids:
+                self._ids[key] = len(self._configs) + len(fresh)
+                fresh.append(k)
+        if fresh:
+            new = configs[fresh]
+            idx, d = self._attach(new)
+            self._configs = np.vstack((self._configs, new))
+            self._att_idx = np.vstack((self._att_idx, idx))
+            self._att_w = np.vstack((self._att_w, d))
+            self._att_status = np.vstack((self._att_status, np.full(idx.shape, UNKNOWN, dtype=np.int8)))
+        return np.array([self._ids[key] for key in keys], dtype=np.int64)
+
+    # ------------------------------------------------------------------ costs
+    def _graph_matrix(self) -> sp.csr_matrix:
+        """The roadmap's edges not known to be invalid, both directions (cached)."""
+        if self._matrix is None:
+            rm = self.roadmap
+            keep = rm.status != INVALID
+            p, w = rm.pairs[keep], rm.weight[keep]
+            n = len(rm)
+            self._matrix = sp.csr_matrix((np.concatenate((w, w)), (np.concatenate((p[:, 0], p[:, 1])),
+                                                                   np.concatenate((p[:, 1], p[:, 0])))), shape=(n, n))
+        return self._matrix
+
+    def _attach_weights(self, ids: np.ndarray) -> np.ndarray:
+        """Attach-edge lengths ``(B, attach)`` of configurations ``ids`` (``inf`` where invalid)."""
+        return np.where(self._att_status[ids] == INVALID, np.inf, self._att_w[ids])
+
+    def _dist_rows(self, ids: np.ndarray) -> np.ndarray:
+        """Lazy shortest-path lengths ``(B, N)`` from configurations ``ids`` to every roadmap node:
+        the missing rows in one multi-source Dijkstra (a virtual node per configuration)."""
+        missing = np.array(sorted({int(i) for i in ids} - self._rows.keys()), dtype=np.int64)
+        if len(missing):
+            graph, n = self._graph_matrix(), len(self.roadmap)
+            w = self._attach_weights(missing)
+            ok = np.isfinite(w)
+            rows = np.repeat(np.arange(len(missing)), w.shape[1])[ok.ravel()] + n
+            link = sp.csr_matrix((np.maximum(w[ok], MIN_WEIGHT), (rows, self._att_idx[missing][ok])),
+                                 shape=(n + len(missing), n + len(missing)))
+            aug = sp.block_diag((graph, sp.csr_matrix((len(missing), len(missing))))).tocsr() + link
+            dist = np.atleast_2d(dijkstra(aug, directed=True, indices=np.arange(n, n + len(missing))))[:, :n]
+            if len(self._rows) + len(missing) > MAX_CACHED_ROWS:
+                self._rows.clear()
+            self._rows.update(zip(missing.tolist(), dist))
+        return np.stack([self._rows[int(i)] for i in ids]) if len(ids) else np.zeros((0, len(self.roadmap)))
+
+    def costs(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """Roadmap path lengths ``(k, m)`` in the problem's cost metric (see the module docstring)."""
+        a, b = np.atleast_2d(sources), np.atleast_2d(targets)
+        if len(a) > len(b):
+            return self.costs(b, a).T
+        ia, ib = self.ids(a), self.ids(b)
+        tw, tidx = self._attach_weights(ib), self._att_idx[ib]
+        out = np.empty((len(a), len(b)))
+        for lo in range(0, len(a), COST_BLOCK):
+            rows = self._dist_rows(ia[lo: lo + COST_BLOCK])
+            out[lo: lo + COST_BLOCK] = (rows[:, tidx] + tw[None]).min(axis=2) if tidx.shape[1] else np.inf
+        where = {int(j): c for c, j in enumerate(ib)}
+        for r, i in enumerate(ia.tolist()):
+            for j, ok in self._direct.get(i, {}).items():
+                c = where.get(j)
+                if ok and c is not None:
+                    out[r, c] = float(distance(self.problem.arm, a[r], b[c], self.problem.cost_metric))
+        out[ia[:, None] == ib[None, :]] = 0.0
+        return out
+
+    # ------------------------------------------------------------------ legs
+    def _note_direct(self, ia: np.ndarray, ib: np.ndarray, ok: np.ndarray) -> None:
+        for i, j, v in zip(ia.tolist(), ib.tolist(), ok.tolist()):
+            self._direct.setdefault(i, {})[j] = v
+            self._direct.setdefault(j, {})[i] = v
+
+    def quick(self, sources: np.ndarray, targets: np.ndarray) -> list[np.ndarray | None]:
+        """The direct motions where valid (one check), else lazy roadmap searches of at most
+        ``quick_searches`` rounds each."""
+        a, b = np.atleast_2d(sources), np.atleast_2d(targets)
+        if not len(a):
+            return []
+        ia, ib = self.ids(a), self.ids(b)
+        ok = self.problem.motion.motions_valid(a, b)
+        self._note_direct(ia, ib, ok)
+        self.direct += int(ok.sum())
+        out: list[np.ndarray | None] = [np.vstack((a[k], b[k])) if ok[k] else None for k in range(len(a))]
+        if self.options.quick_searches:
+            for k in np.flatnonzero(~ok):
+                out[k] = self._search(int(ia[k]), int(ib[k]), self.options.quick_searches, Deadline())
+                self.quick_joined += out[k] is not None
+        return out
+
+    def connect(self, a: np.ndarray, b: np.ndarray, deadline: Deadline) -> np.ndarray | None:
+        """:meth:`quick`, else (while ``deadline`` lasts) lazy searches, growing the roadmap at most
+        ``grow_batches`` times; ``None`` when no path was found."""
+        seg = self.quick(a[None], b[None])[0]
+        if seg is not None or deadline.expired():
+            return seg
+        i, j = (int(x) for x in self.ids(np.vstack((a, b))))
+        for batch in range(self.options.grow_batches + 1):
+            if batch:
+                self._grow(np.vstack((a, b)), deadline)
+            seg = self._search(i, j, self.options.connect_searches, deadline)
+            if seg is not None:
+                self.searched += 1
+                return seg
+            if deadline.expired():
+                self.time_capped += 1
+                return None
+        self.failed += 1
+        log.debug("leg not connected after %d growth batches", self.options.grow_batches)
+        return None
+
+    def _search(self, i: int, j: int, max_searches: int, deadline: Deadline) -> np.ndarray | None:
+        """Lazy shortest path from configuration ``i`` to ``j`` through the roadmap (attach edges
+        included, the direct motion not); what it learns about the edges is kept."""
+        rm = self.roadmap
+        n, e, k = len(rm), len(rm.pairs), self.options.attach
+        ends = np.array([i, j])
+        w = self._att_w[ends]
+        keep = np.isfinite(w).ravel()
+        extra = np.stack((self._att_idx[ends].ravel(), np.repeat(np.array([n, n + 1]), k)), axis=1)[keep]
+        status = np.concatenate((rm.status, self._att_status[ends].ravel()[keep]))
+        graph = LazyGraph(n + 2, np.vstack((rm.pairs, extra)), np.concatenate((rm.weight, np.maximum(w.ravel()[keep],
+                          MIN_WEIGHT))), status, self._roadmap_layout().extended(n + 2, e, extra))
+        states = np.vstack((rm.nodes, self._configs[ends]))
+        stats = LazyStats()
+        nodes = lazy_shortest(graph, n, np.array([n + 1]), self._tests(graph, states), max_searches, deadline, stats,
+                              rm.options.screen_around)
+        rm.status = graph.status[:e].copy()
+        learned = self._att_status[ends].ravel()
+        learned[keep] = graph.status[e:]
+        self._att_status[ends] = learned.reshape(2, k)
+        self._count(stats)
+        self._changed()
+        return None if nodes is None else states[nodes].copy()
+
+    def _roadmap_layout(self) -> Layout:
+        """The CSR layout of the roadmap's edges (cached until they change)."""
+        pairs = self.roadmap.pairs
+        if self._layout is None or self._layout[0] is not pairs:
+            self._layout = (pairs, Layout.of(len(self.roadmap), pairs))
+        return self._layout[1]
+
+    def _tests(self, graph: LazyGraph, states: np.ndarray) -> EdgeTests:
+        """The screen (fold test and :data:`SCREEN_FRACTIONS` states, one call) and the certified
+        motion check of ``graph``'s edges; ``states`` are its nodes."""
+        problem = self.problem
+        space = self.roadmap.space
+
+        def ends(edges: np.ndarray, forward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            p = graph.pairs[edges]
+            return states[np.where(forward, p[:, 0], p[:, 1])], states[np.where(forward, p[:, 1], p[:, 0])]
+
+        def screen(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
+            qa, qb = ends(edges, forward)
+            ok = ~folds(problem.arm, qa, qb)
+            t = np.repeat(np.asarray(SCREEN_FRACTIONS)[None], len(qa), axis=0).ravel()
+            mid = space.interpolate(np.repeat(qa, len(SCREEN_FRACTIONS), axis=0),
+                                    np.repeat(qb, len(SCREEN_FRACTIONS), axis=0), t)
+            return ok & problem.validity.is_valid(mid).reshape(len(qa), -1).all(axis=1)
+
+        def certify(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
+            return problem.motion.motions_valid(*ends(edges, forward))
+
+        return EdgeTests(screen=screen, certify=certify)
+
+    def _count(self, stats: LazyStats) -> None:
+        self.stats.searches += stats.searches
+        self.stats.edges_checked += stats.edges_checked
+        self.stats.edges_screened += stats.edges_screened
+        self.stats.edges_invalid += stats.edges_invalid
