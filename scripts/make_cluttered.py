@@ -3,14 +3,22 @@
 Each map is the 300 x 300 world with the course arm (links 80, 70, 40, 40) based at (0, 0): a
 *pocket* (three boxes forming a U around the goal position, open to the right or the top, i.e.
 away from the base: the arm has to reach around a wall into it) plus random boxes in the arm's
-reach, six to nine boxes in all. The start is the valid configuration (of a seeded batch) whose
+reach, six to nine boxes in all. A *gated* pocket (``--gap W``) also has two stubs on its open
+side that leave a gap ``W`` units wide in the middle: the last link has to pass through that gap
+nearly square to it, so the goal is reached through a narrow passage of the joint space (five
+pocket boxes, one to four random ones). The start is the valid configuration (of a seeded batch) whose
 end effector is farthest from the goal, so the query crosses the map. A map is kept only if the
 goal is reachable from it (a count-bounded ``rrt-connect`` run through the planning pipeline must
 solve it and the checker must accept the path), otherwise it is redrawn from the same generator.
 The same seed gives the same file.
 
-Usage: ``python scripts/make_cluttered.py [--seeds 1 2 3 4] [--out problems]`` writes
-``cluttered_pocket_<seed>.json`` per seed.
+Usage: ``python scripts/make_cluttered.py [--seeds 1 2 3 4] [--gap W] [--out problems]`` writes
+``cluttered_pocket_<seed>.json`` per seed. Without ``--gap`` each default seed gets its bundled
+map's gap (:data:`DEFAULT_GAPS`: open pockets 1 and 2, gated pockets 5 and 6), so the command
+without arguments rewrites the four bundled maps exactly. (Seeds 3 and 4 gave maps whose goal is
+not really cut off — ``rrt-connect`` needed a few dozen iterations — and are no longer bundled;
+seeds 5 and 6 were picked among the gated maps of seeds 5 to 12 by the check run's iteration
+count logged below.)
 """
 
 from __future__ import annotations
@@ -35,13 +43,21 @@ REPO = Path(__file__).resolve().parent.parent
 #: Course-compatible bounds of a 300 x 300 world.
 BOUNDS = (0.0, 0.0, 299.0, 299.0)
 #: Default seeds of the bundled maps.
-DEFAULT_SEEDS = (1, 2, 3, 4)
+DEFAULT_SEEDS = (1, 2, 5, 6)
+#: Gap (units) of each bundled map's pocket opening (``None``: the whole side is open). A 14-unit
+#: gap is about the narrowest the damped-least-squares IK of the baselines' goal states
+#: (:func:`planner.motion.goals.make_goal_region`) still mostly solves (a 10-unit gap: it found
+#: no valid goal state for 1 to 4 of 10 seeds).
+DEFAULT_GAPS: dict[int, float | None] = {1: None, 2: None, 5: 14.0, 6: 14.0}
 #: Pocket: inner half-width (units), wall thickness (units); the goal sits at its centre.
 POCKET_HALF, POCKET_WALL = 11.0, 8.0
 #: Goal distance from the base (units): inside the arm's reach, away from the base corner.
 GOAL_RADIUS = (130.0, 200.0)
-#: Random boxes besides the pocket's three, and their side lengths (units).
+#: Random boxes besides the pocket's three, and their side lengths (units); a gated pocket has
+#: two boxes more and as many random ones fewer.
 EXTRA_BOXES = (3, 6)
+#: Pocket boxes of an open and of a gated pocket.
+OPEN_WALLS, GATED_WALLS = 3, 5
 BOX_SIDE = (15.0, 40.0)
 #: Random boxes keep this far (units) from the base and from the pocket's centre.
 BASE_CLEARANCE, POCKET_CLEARANCE = 70.0, 35.0
@@ -61,9 +77,10 @@ def box(x0: float, y0: float, w: float, h: float) -> np.ndarray:
     return np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]])
 
 
-def pocket(centre: np.ndarray, opening: int) -> list[np.ndarray]:
+def pocket(centre: np.ndarray, opening: int, gap: float | None = None) -> list[np.ndarray]:
     """Three walls around ``centre``, open on side ``opening`` (0 right, 1 top, 2 left, 3 bottom;
-    the maps use 0 and 1, the sides facing away from the base)."""
+    the maps use 0 and 1, the sides facing away from the base); with ``gap`` (units, less than
+    the inner width) two stubs close the open side but for a gap that wide in its middle."""
     cx, cy = centre
     a, t = POCKET_HALF, POCKET_WALL
     walls = {
@@ -72,7 +89,17 @@ def pocket(centre: np.ndarray, opening: int) -> list[np.ndarray]:
         2: box(cx - a - t, cy - a - t, t, 2 * (a + t)),  # left
         3: box(cx - a - t, cy - a - t, 2 * (a + t), t),  # bottom
     }
-    return [w for side, w in walls.items() if side != opening]
+    out = [w for side, w in walls.items() if side != opening]
+    if gap is None:
+        return out
+    if not 0.0 < gap < 2 * a:
+        raise ValueError(f"gap must be in (0, {2 * a:g}) units, got {gap:g}")
+    stub = a - gap / 2  # from the inner corner to the gap
+    if opening in (0, 2):  # a vertical side at x = cx + a (right) or cx - a - t (left)
+        x0 = cx + a if opening == 0 else cx - a - t
+        return [*out, box(x0, cy - a, t, stub), box(x0, cy + gap / 2, t, stub)]
+    y0 = cy + a if opening == 1 else cy - a - t  # a horizontal side: top or bottom
+    return [*out, box(cx - a, y0, stub, t), box(cx + gap / 2, y0, stub, t)]
 
 
 def random_boxes(rng: np.random.Generator, centre: np.ndarray, count: int) -> list[np.ndarray]:
@@ -90,14 +117,16 @@ def random_boxes(rng: np.random.Generator, centre: np.ndarray, count: int) -> li
     return out
 
 
-def draw_map(rng: np.random.Generator, name: str) -> Problem | None:
-    """One candidate map, or ``None`` when no valid start was drawn."""
+def draw_map(rng: np.random.Generator, name: str, gap: float | None = None) -> Problem | None:
+    """One candidate map (a gated pocket with ``gap``), or ``None`` when no valid start was drawn."""
     arm = Arm()
     r = rng.uniform(*GOAL_RADIUS)
     phi = rng.uniform(0.2, math.pi / 2 - 0.2)
     centre = np.array([r * math.cos(phi), r * math.sin(phi)])
-    obstacles = pocket(centre, int(rng.integers(2))) + random_boxes(rng, centre, int(rng.integers(EXTRA_BOXES[0],
-                                                                                                   EXTRA_BOXES[1] + 1)))
+    walls = pocket(centre, int(rng.integers(2)), gap)
+    fewer = len(walls) - OPEN_WALLS  # six to nine boxes in all
+    extra = int(rng.integers(EXTRA_BOXES[0] - fewer, EXTRA_BOXES[1] - fewer + 1))
+    obstacles = walls + random_boxes(rng, centre, extra)
     world = World(BOUNDS, tuple(obstacles))
     probe = Problem(name=name, arm=arm, world=world, start=np.zeros(arm.n_joints))
     q = rng.uniform(-math.pi, math.pi, size=(START_DRAWS, arm.n_joints))
@@ -109,12 +138,13 @@ def draw_map(rng: np.random.Generator, name: str) -> Problem | None:
                    goal=Goal(position=centre, tolerance=GOAL_TOLERANCE))
 
 
-def make_map(seed: int) -> Problem:
-    """The map of ``seed``: the first candidate whose goal the checker confirms reachable."""
+def make_map(seed: int, gap: float | None = None) -> Problem:
+    """The map of ``seed`` (a gated pocket with ``gap``): the first candidate whose goal the
+    checker confirms reachable."""
     rng = np.random.default_rng(seed)
     name = f"cluttered_pocket_{seed}"
     for attempt in range(MAX_ATTEMPTS):
-        problem = draw_map(rng, name)
+        problem = draw_map(rng, name, gap)
         if problem is None:
             continue
         try:
@@ -124,7 +154,8 @@ def make_map(seed: int) -> Problem:
             log.info("%s attempt %d: %s", name, attempt, exc)
             continue
         if out.success:
-            log.info("%s: attempt %d, %d boxes, reachable", name, attempt, len(problem.world.obstacles))
+            log.info("%s: attempt %d, %d boxes, reachable (rrt-connect seed %d: %d iterations, %.2f s)", name,
+                     attempt, len(problem.world.obstacles), CHECK_SEED, out.result.iterations, out.result.time_s)
             return problem
         log.info("%s attempt %d: %s", name, attempt, out.result.reason)
     raise SystemExit(f"{name}: no reachable map in {MAX_ATTEMPTS} attempts")
@@ -133,11 +164,13 @@ def make_map(seed: int) -> Problem:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=list(DEFAULT_SEEDS))
+    parser.add_argument("--gap", type=float, default=None,
+                        help="gap (units) of the pocket's opening; default: each bundled seed's own (DEFAULT_GAPS)")
     parser.add_argument("--out", type=Path, default=REPO / "problems")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for seed in args.seeds:
-        problem = make_map(seed)
+        problem = make_map(seed, args.gap if args.gap is not None else DEFAULT_GAPS.get(seed))
         path = args.out / f"{problem.name}.json"
         write_json_atomic(path, problem_to_dict(problem))
         log.info("wrote %s", path)
