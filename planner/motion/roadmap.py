@@ -346,10 +346,13 @@ class Roadmap:
         keep = np.isfinite(extra_w)
         extra, extra_w = extra[keep], np.maximum(extra_w[keep], MIN_WEIGHT)
         layout = self._layout().extended(n + m, len(self.pairs), extra)
-        status = np.concatenate((self.status, np.full(len(extra), UNKNOWN, dtype=np.int8)))
-        graph = LazyGraph(n + m, np.vstack((self.pairs, extra)), np.concatenate((self.weight, extra_w)), status,
-                          layout)
-        return graph, np.vstack((self.nodes, configs))
+        states = np.vstack((self.nodes, configs))
+        status = np.full(len(extra), UNKNOWN, dtype=np.int8)
+        if self.options.eager_points:  # the cheap checks of new edges, one call
+            status[self._eager_invalid(states[extra[:, 0]], states[extra[:, 1]])] = INVALID
+        graph = LazyGraph(n + m, np.vstack((self.pairs, extra)), np.concatenate((self.weight, extra_w)),
+                          np.concatenate((self.status, status)), layout)
+        return graph, states
 
     def _tests(self, graph: LazyGraph, states: np.ndarray) -> EdgeTests:
         """The batched screen and certified check of ``graph``'s edges (``states``: all its nodes)."""
@@ -363,9 +366,10 @@ class Roadmap:
         def screen(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
             a, b = ends(edges, forward)
             ok = ~folds(self.problem.arm, a, b)
-            # midpoints first (most failing edges fail there), then every screen state of the rest
+            # midpoints first (most failing edges fail there; every edge passed that test when
+            # it was made if edges are checked eagerly), then every screen state of the rest
             mid = np.flatnonzero(ok)
-            if len(mid):
+            if len(mid) and not self.options.eager_points:
                 ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
             live = np.flatnonzero(ok)
             m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
@@ -418,14 +422,8 @@ class Roadmap:
             targets = np.concatenate((targets, np.flatnonzero(goal_test(self.nodes))))
         stats = LazyStats()
         tests = self._tests(graph, states)
-        # the query's own edges are all new: the cheap checks of new edges (one call) before the
-        # first search, or, fully lazy, the whole screen
-        own = np.arange(len(self.pairs), len(graph.pairs))
-        if self.options.eager_points:
-            p = graph.pairs[own]
-            graph.invalidate(own[self._eager_invalid(states[p[:, 0]], states[p[:, 1]])])
-        else:
-            prescreen(graph, own, tests, stats)
+        if not self.options.eager_points:  # fully lazy: screen the query's own edges before the first search
+            prescreen(graph, np.arange(len(self.pairs), len(graph.pairs)), tests, stats)
         nodes = lazy_shortest(graph, n, targets, tests, self.options.max_searches, deadline, stats,
                               self.options.screen_around)
         self._learn(graph)
