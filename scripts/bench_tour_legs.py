@@ -12,7 +12,9 @@ Two parts; every path is re-checked with :func:`planner.core.pathcheck.check_pat
     * ``roadmap``: :attr:`LegMode.ROADMAP` (the roadmap over the tour's candidates);
     * ``prm``: :class:`PrmLegs` on a roadmap built inside the run (the build is timed);
     * ``prm-file``: :class:`PrmLegs` on a roadmap loaded from an ``.npz`` built once per problem
-      (another seed), as ``--roadmap`` would give it (the load is timed).
+      (another seed), as ``--roadmap`` would give it (the load is timed);
+    * ``prm-line``: :class:`PrmLegs` legs with straight-line cost estimates
+      (:attr:`Estimate.LINE`), to measure what the roadmap's estimates bring.
 
     Per run: time to full coverage (the first ``extra["progress"]`` entry at coverage 1.0, plus
     the set-up before the tour's clock started), the whole run's wall time, the checker's coverage
@@ -50,7 +52,7 @@ from planner.core.pathcheck import check_path
 from planner.core.problem import Problem
 from planner.files.problem_file import load_problem
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
-from planner.inspection.prm_legs import TOUR_ROADMAP, PrmLegOptions, PrmLegs
+from planner.inspection.prm_legs import TOUR_ROADMAP, Estimate, PrmLegOptions, PrmLegs
 from planner.inspection.tour import LegMode, TourOptions, plan_viewpoint_tour
 from planner.motion.roadmap import Roadmap, load_roadmap
 from planner.motion.space import JointSpace
@@ -59,7 +61,7 @@ log = logging.getLogger("bench_tour_legs")
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_PROBLEMS = (REPO / "problems" / "cluttered_inspection.json", REPO / "problems" / "room_inspection.json")
-LEG_PLANNERS = ("direct", "roadmap", "prm", "prm-file")
+LEG_PLANNERS = ("direct", "roadmap", "prm", "prm-file", "prm-line")
 #: Seed of the roadmap file of ``prm-file`` (not one of the runs' seeds).
 FILE_SEED = 10_000
 #: The ``costs`` part: uniform samples for the candidate pool, sources, repeats.
@@ -89,6 +91,7 @@ def factories(base: TourOptions) -> dict[str, Factory]:
         "roadmap": lambda p, rng, f: (None, replace(base, leg_mode=LegMode.ROADMAP)),
         "prm": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(), rng), base),
         "prm-file": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(), rng, roadmap=load_roadmap(f, p)), base),
+        "prm-line": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(estimate=Estimate.LINE), rng), base),
     }
 
 

@@ -12,14 +12,13 @@ search learns about them is kept.
 ``costs(sources, targets)``
     The length of the shortest roadmap path ``source -> attach node -> ... -> attach node ->
     target`` over every edge not known to be invalid (true metric lengths, one multi-source
-    Dijkstra for all source rows: a virtual node per source joined to its attach nodes), or the
-    straight-line distance where the direct motion is known to be valid; ``inf`` between
-    components. Never below the straight-line distance; for a pair :meth:`PrmLegs.connect`
-    joined, the cost of the path it returned (nothing learned since).
+    Dijkstra for all source rows: a virtual node per source joined to its attach nodes); for a
+    pair already joined (a valid direct motion, or a leg a search found), the cost of the leg
+    returned; ``inf`` between components. Never below the straight-line distance.
 ``quick(sources, targets)``
     The direct motions (one batched motion check), then for each leg that fails a lazy roadmap
     search of at most ``quick_searches`` Dijkstra rounds (each one batched screen and one
-    batched certified motion check).
+    batched certified motion check). A leg a search found is shortcut (``shortcut_rounds``).
 ``connect(a, b, deadline)``
     :meth:`quick`, then (while the deadline lasts) a lazy search of ``connect_searches`` rounds;
     when the roadmap does not join them, it grows (a batch of ``grow_scale`` times the roadmap's
@@ -34,6 +33,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
+from enum import Enum
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,6 +44,7 @@ from planner.core.metrics import distance
 from planner.core.problem import Problem
 from planner.motion.lazy_graph import INVALID, UNKNOWN, EdgeTests, Layout, LazyGraph, LazyStats, lazy_shortest
 from planner.motion.roadmap import MIN_WEIGHT, Roadmap, RoadmapOptions, folds
+from planner.post.shortcut import ShortcutOptions, shortcut_path
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +59,20 @@ MAX_CACHED_ROWS = 4096
 #: :class:`~planner.motion.roadmap.RoadmapOptions`' defaults: the tour's legs are short and the
 #: roadmap grows where a leg needs it).
 TOUR_ROADMAP = RoadmapOptions(samples=500, gaussian=250, bridge=50)
+#: Time cap of one leg's shortcutting (seconds): a safety net, its rounds decide.
+SHORTCUT_TIME_S = 2.0
+#: Waypoints of a direct motion (its two ends).
+DIRECT_WAYPOINTS = 2
+
+
+class Estimate(str, Enum):
+    """What :meth:`PrmLegs.costs` reports for pairs not joined yet."""
+
+    #: The lazy roadmap path length (true path costs; ``inf`` between components).
+    ROADMAP = "roadmap"
+    #: The straight-line distance, as :class:`~planner.inspection.legs.DirectOrConnect` does
+    #: (the roadmap then only plans the legs).
+    LINE = "line"
 
 
 @dataclass(frozen=True)
@@ -80,6 +95,11 @@ class PrmLegOptions:
         Growth batches :meth:`PrmLegs.connect` may add when the roadmap does not join a leg.
     grow_scale
         Size of such a batch relative to the roadmap options' counts (dimensionless, ``> 0``).
+    shortcut_rounds
+        Random shortcut rounds on every leg a roadmap search found (greedy passes always run;
+        the leg's cost is then what :meth:`PrmLegs.costs` reports for the pair).
+    estimate
+        The cost estimate of pairs not joined yet (joined pairs always cost their leg).
     """
 
     roadmap: RoadmapOptions | None = None
@@ -88,12 +108,15 @@ class PrmLegOptions:
     connect_searches: int = 200
     grow_batches: int = 2
     grow_scale: float = 0.5
+    shortcut_rounds: int = 4
+    estimate: Estimate = Estimate.ROADMAP
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "estimate", Estimate(self.estimate))
         for name in ("attach", "connect_searches"):
             if isinstance(getattr(self, name), bool) or getattr(self, name) < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("quick_searches", "grow_batches"):
+        for name in ("quick_searches", "grow_batches", "shortcut_rounds"):
             if isinstance(getattr(self, name), bool) or getattr(self, name) < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
         if not self.grow_scale > 0.0:
@@ -143,6 +166,8 @@ class PrmLegs:
         self._att_status = np.zeros((0, k), dtype=np.int8)
         #: Direct motions checked: configuration id -> {other id: valid}.
         self._direct: dict[int, dict[int, bool]] = {}
+        #: Legs joined: configuration id -> {other id: the cost of the leg returned}.
+        self._known: dict[int, dict[int, float]] = {}
         self._rows: dict[int, np.ndarray] = {}
         self._matrix: sp.csr_matrix | None = None
         self._layout: tuple[np.ndarray, Layout] | None = None
@@ -242,25 +267,39 @@ class PrmLegs:
         if len(a) > len(b):
             return self.costs(b, a).T
         ia, ib = self.ids(a), self.ids(b)
-        tw, tidx = self._attach_weights(ib), self._att_idx[ib]
-        out = np.empty((len(a), len(b)))
-        for lo in range(0, len(a), COST_BLOCK):
-            rows = self._dist_rows(ia[lo: lo + COST_BLOCK])
-            out[lo: lo + COST_BLOCK] = (rows[:, tidx] + tw[None]).min(axis=2) if tidx.shape[1] else np.inf
+        if self.options.estimate is Estimate.LINE:
+            out = distance(self.problem.arm, a[:, None, :], b[None, :, :], self.problem.cost_metric)
+        else:
+            out = self._roadmap_costs(ia, ib)
         where = {int(j): c for c, j in enumerate(ib)}
         for r, i in enumerate(ia.tolist()):
-            for j, ok in self._direct.get(i, {}).items():
+            for j, cost in self._known.get(i, {}).items():
                 c = where.get(j)
-                if ok and c is not None:
-                    out[r, c] = float(distance(self.problem.arm, a[r], b[c], self.problem.cost_metric))
+                if c is not None:
+                    out[r, c] = cost
         out[ia[:, None] == ib[None, :]] = 0.0
         return out
 
+    def _roadmap_costs(self, ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
+        """Lazy roadmap path lengths ``(k, m)`` between configurations ``ia`` and ``ib``."""
+        tw, tidx = self._attach_weights(ib), self._att_idx[ib]
+        out = np.empty((len(ia), len(ib)))
+        for lo in range(0, len(ia), COST_BLOCK):
+            rows = self._dist_rows(ia[lo: lo + COST_BLOCK])
+            out[lo: lo + COST_BLOCK] = (rows[:, tidx] + tw[None]).min(axis=2) if tidx.shape[1] else np.inf
+        return out
+
     # ------------------------------------------------------------------ legs
-    def _note_direct(self, ia: np.ndarray, ib: np.ndarray, ok: np.ndarray) -> None:
-        for i, j, v in zip(ia.tolist(), ib.tolist(), ok.tolist()):
+    def _note_direct(self, ia: np.ndarray, ib: np.ndarray, ok: np.ndarray, cost: np.ndarray) -> None:
+        for i, j, v, c in zip(ia.tolist(), ib.tolist(), ok.tolist(), cost.tolist()):
             self._direct.setdefault(i, {})[j] = v
             self._direct.setdefault(j, {})[i] = v
+            if v:
+                self._note_leg(i, j, c)
+
+    def _note_leg(self, i: int, j: int, cost: float) -> None:
+        self._known.setdefault(i, {})[j] = cost
+        self._known.setdefault(j, {})[i] = cost
 
     def quick(self, sources: np.ndarray, targets: np.ndarray) -> list[np.ndarray | None]:
         """The direct motions where valid (one check), else lazy roadmap searches of at most
@@ -269,13 +308,17 @@ class PrmLegs:
         if not len(a):
             return []
         ia, ib = self.ids(a), self.ids(b)
-        ok = self.problem.motion.motions_valid(a, b)
-        self._note_direct(ia, ib, ok)
+        todo = np.array([self._direct.get(i, {}).get(j) is not False for i, j in zip(ia.tolist(), ib.tolist())])
+        ok = np.zeros(len(a), dtype=bool)
+        if todo.any():
+            ok[todo] = self.problem.motion.motions_valid(a[todo], b[todo])
+            line = distance(self.problem.arm, a[todo], b[todo], self.problem.cost_metric)
+            self._note_direct(ia[todo], ib[todo], ok[todo], line)
         self.direct += int(ok.sum())
         out: list[np.ndarray | None] = [np.vstack((a[k], b[k])) if ok[k] else None for k in range(len(a))]
         if self.options.quick_searches:
             for k in np.flatnonzero(~ok):
-                out[k] = self._search(int(ia[k]), int(ib[k]), self.options.quick_searches, Deadline())
+                out[k] = self._leg(int(ia[k]), int(ib[k]), self.options.quick_searches, Deadline())
                 self.quick_joined += out[k] is not None
         return out
 
@@ -289,7 +332,7 @@ class PrmLegs:
         for batch in range(self.options.grow_batches + 1):
             if batch:
                 self._grow(np.vstack((a, b)), deadline)
-            seg = self._search(i, j, self.options.connect_searches, deadline)
+            seg = self._leg(i, j, self.options.connect_searches, deadline)
             if seg is not None:
                 self.searched += 1
                 return seg
@@ -299,6 +342,23 @@ class PrmLegs:
         self.failed += 1
         log.debug("leg not connected after %d growth batches", self.options.grow_batches)
         return None
+
+    def _leg(self, i: int, j: int, max_searches: int, deadline: Deadline) -> np.ndarray | None:
+        """A lazy roadmap search from configuration ``i`` to ``j``, its path shortcut; the leg's
+        cost is noted for :meth:`costs`."""
+        path = self._search(i, j, max_searches, deadline)
+        if path is None:
+            return None
+        cap = min(SHORTCUT_TIME_S, deadline.remaining())
+        if len(path) > DIRECT_WAYPOINTS and cap > 0.0:
+            sub = self.problem.with_endpoints(path[0], None)
+            short, stats = shortcut_path(sub, path, ShortcutOptions(max_rounds=self.options.shortcut_rounds,
+                                                                    max_time_s=cap), self.rng, deadline=deadline)
+            self.time_capped += bool(stats.budget_hit)
+            if self.problem.path_cost(short) < self.problem.path_cost(path):
+                path = short
+        self._note_leg(i, j, self.problem.path_cost(path))
+        return path
 
     def _search(self, i: int, j: int, max_searches: int, deadline: Deadline) -> np.ndarray | None:
         """Lazy shortest path from configuration ``i`` to ``j`` through the roadmap (attach edges

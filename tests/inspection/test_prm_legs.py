@@ -13,7 +13,7 @@ from planner.core.metrics import Metric, distance
 from planner.core.pathcheck import check_path
 from planner.files.problem_file import load_problem
 from planner.inspection.legs import LegPlanner
-from planner.inspection.prm_legs import PrmLegOptions, PrmLegs
+from planner.inspection.prm_legs import Estimate, PrmLegOptions, PrmLegs
 from planner.inspection.tour import TourOptions, plan_viewpoint_tour
 from planner.motion.roadmap import Roadmap, RoadmapOptions
 from planner.motion.space import JointSpace
@@ -43,7 +43,8 @@ def _joins(problem, path, a, b) -> bool:
 
 def test_options_are_checked():
     for bad in ({"attach": 0}, {"connect_searches": 0}, {"quick_searches": -1}, {"grow_batches": -1},
-                {"grow_scale": 0.0}, {"attach": True}, {"roadmap": {"samples": 10}}):
+                {"grow_scale": 0.0}, {"attach": True}, {"roadmap": {"samples": 10}}, {"shortcut_rounds": -1},
+                {"estimate": "exact"}):
         with pytest.raises(ValueError):
             PrmLegOptions(**bad)
 
@@ -90,6 +91,18 @@ def test_costs_bound_straight_line_and_are_symmetric(cluttered):
     assert (c[finite] > straight[finite] * 1.01).any()  # roadmap detours, not straight lines
     np.testing.assert_allclose(legs.costs(qs, qs[:5]).T, c)
     np.testing.assert_allclose(legs.costs(qs[:5], qs[:5]), legs.costs(qs[:5], qs[:5]).T)
+
+
+def test_line_estimate_is_the_straight_line_until_a_leg_is_joined(cluttered):
+    problem, qs = cluttered
+    legs = _legs(problem, estimate=Estimate.LINE)
+    straight = distance(problem.arm, qs[:3, None, :], qs[None, 3:40, :], problem.cost_metric)
+    np.testing.assert_allclose(legs.costs(qs[:3], qs[3:40]), straight)
+    k = 3 + int(np.flatnonzero(~problem.motion.motions_valid(np.repeat(qs[:1], 37, axis=0), qs[3:40]))[0])
+    path = legs.connect(qs[0], qs[k], Deadline())
+    assert path is not None and len(path) > 2
+    assert legs.costs(qs[:1], qs[k][None])[0, 0] == pytest.approx(problem.path_cost(path))
+    assert problem.path_cost(path) > straight[0, k - 3]
 
 
 def test_quick_is_bounded_by_its_search_count(cluttered):
