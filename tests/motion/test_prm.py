@@ -30,11 +30,14 @@ from planner.motion.lazy_graph import (
     lazy_shortest,
 )
 from planner.motion.neighbours import MetricKeys, NeighbourIndex
-from planner.motion.prm import PrmOptions, plan_prm
+from planner.motion.prm import PrmOptions, goal_region, plan_prm
+from planner.motion.roadmap import Roadmap, RoadmapOptions
+from planner.motion.roadmap_sampling import NodeSampler, reach_states
+from planner.motion.space import JointSpace
 
 #: Small batches keep the tests quick; growth rounds (a count) bound every run.
 SMALL = {"samples": 300, "gaussian": 150, "bridge": 30, "growth": 1.0, "max_time_s": math.inf, "max_iterations": 30}
-CLUTTERED = ("cluttered_motion", "cluttered_pocket_1", "cluttered_pocket_2")
+CLUTTERED = ("cluttered_motion", "cluttered_pocket_1", "cluttered_pocket_2", "cluttered_pocket_5")
 
 
 def prm(problem: Problem, seed: int, **kw) -> PlanResult:
@@ -113,9 +116,56 @@ def test_default_options_solve_with_growing_batches(cluttered_motion: Problem) -
     assert_solution(cluttered_motion, result)
 
 
+# ---------------------------------------------------------------------- goal states
+@pytest.mark.parametrize("base_angle", [0.0, 0.7])
+def test_closed_form_ik_puts_the_end_effector_on_the_target(base_angle: float) -> None:
+    arm = Arm(base=(20.0, 10.0), base_angle=base_angle)
+    rng = np.random.default_rng(2)
+    target = np.array([120.0, 90.0])
+    q = reach_states(arm, target, rng.uniform(-math.pi, math.pi, (500, arm.n_joints - 2)))
+    assert len(q) > 500  # both elbow branches of most draws
+    assert np.abs(arm.end_effector(q) - target).max() < 1e-9
+    assert ((q >= -math.pi) & (q < math.pi)).all()
+    assert len(reach_states(arm, np.array([900.0, 900.0]), q[:10, 2:])) == 0  # out of reach
+
+
+def test_reaching_gives_valid_separated_goal_states(cluttered_motion: Problem) -> None:
+    sampler = NodeSampler(JointSpace(cluttered_motion.arm), cluttered_motion.validity, np.random.default_rng(0))
+    goal = cluttered_motion.goal.position
+    q = sampler.reaching(goal, 12, 12 * 1024, 0.1)
+    assert len(q) == 12
+    assert cluttered_motion.validity.is_valid(q).all()
+    assert np.abs(cluttered_motion.arm.end_effector(q) - goal).max() < 1e-9
+    d = distance(cluttered_motion.arm, q[:, None, :], q[None, :, :], Metric.CSPACE)
+    assert (d[~np.eye(len(q), dtype=bool)] >= 0.1).all()
+
+
+def test_goal_region_of_a_position_goal(cluttered_motion: Problem) -> None:
+    region = goal_region(cluttered_motion, np.random.default_rng(1), PrmOptions(ik_solutions=5))
+    assert region.configs.shape == (5, 4)
+    assert region.reached(region.configs).all()
+    assert cluttered_motion.validity.is_valid(region.configs).all()
+
+
+# ---------------------------------------------------------------------- eager edge checks
+def test_eager_checks_reject_only_invalid_edges(cluttered_motion: Problem) -> None:
+    """An edge the eager states reject is really invalid; without them only folding edges are."""
+    eager = Roadmap.build(cluttered_motion, RoadmapOptions(samples=200, gaussian=50, bridge=0, eager_points=1),
+                          np.random.default_rng(3))
+    lazy = Roadmap.build(cluttered_motion, RoadmapOptions(samples=200, gaussian=50, bridge=0, eager_points=0),
+                         np.random.default_rng(3))
+    assert np.array_equal(eager.pairs, lazy.pairs)  # same seed, same nodes and edges
+    rejected = (eager.status == INVALID) & (lazy.status != INVALID)
+    assert rejected.sum() > len(eager.pairs) // 10  # the one state removes many edges up front
+    a, b = eager.nodes[eager.pairs[rejected, 0]], eager.nodes[eager.pairs[rejected, 1]]
+    assert not cluttered_motion.motion.motions_valid(a, b).any()
+    assert (lazy.status[lazy.status != UNKNOWN] == INVALID).all()
+
+
 @pytest.mark.parametrize("bad", [{"samples": -1}, {"growth": 0.5}, {"neighbours": 0}, {"gaussian_std": 0.0},
                                  {"max_iterations": 0}, {"ik_solutions": 0}, {"samples": 0, "gaussian": 0, "bridge": 0},
-                                 {"max_searches": 0}, {"metric": "nope"}])
+                                 {"max_searches": 0}, {"metric": "nope"},
+                                 {"eager_points": -1}])
 def test_bad_options_raise(bad: dict) -> None:
     with pytest.raises(ValueError):
         PrmOptions(**bad)
