@@ -55,10 +55,11 @@ SCREEN_FRACTIONS = (0.25, 0.5, 0.75)
 COST_BLOCK = 64
 #: Cached Dijkstra rows at most (one per source configuration; all dropped when the graph changes).
 MAX_CACHED_ROWS = 4096
-#: Roadmap counts of a fresh roadmap for the tour (nodes per batch; half of
-#: :class:`~planner.motion.roadmap.RoadmapOptions`' defaults: the tour's legs are short and the
-#: roadmap grows where a leg needs it).
-TOUR_ROADMAP = RoadmapOptions(samples=500, gaussian=250, bridge=50)
+#: Options of a fresh roadmap for the tour: half the nodes per batch of
+#: :class:`~planner.motion.roadmap.RoadmapOptions`' defaults (the tour's legs are short and the
+#: roadmap grows where a leg needs it), 15 neighbours instead of 10 (shorter paths, so estimates
+#: nearer the legs really travelled: cluttered_inspection tour cost -7 %, 10 seeds).
+TOUR_ROADMAP = RoadmapOptions(samples=500, gaussian=250, bridge=50, neighbours=15)
 #: Time cap of one leg's shortcutting (seconds): a safety net, its rounds decide.
 SHORTCUT_TIME_S = 2.0
 #: Waypoints of a direct motion (its two ends).
@@ -100,23 +101,28 @@ class PrmLegOptions:
         the leg's cost is then what :meth:`PrmLegs.costs` reports for the pair).
     estimate
         The cost estimate of pairs not joined yet (joined pairs always cost their leg).
+    eager_points
+        Evenly spaced states of every attach edge checked when a configuration is attached (one
+        validity call per batch of configurations, with the fold test); an edge failing them is
+        invalid from the start, so the estimates do not run through walls (``0``: fully lazy).
     """
 
     roadmap: RoadmapOptions | None = None
-    attach: int = 10
+    attach: int = 15
     quick_searches: int = 4
     connect_searches: int = 200
     grow_batches: int = 2
     grow_scale: float = 0.5
     shortcut_rounds: int = 4
     estimate: Estimate = Estimate.ROADMAP
+    eager_points: int = 3
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "estimate", Estimate(self.estimate))
         for name in ("attach", "connect_searches"):
             if isinstance(getattr(self, name), bool) or getattr(self, name) < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("quick_searches", "grow_batches", "shortcut_rounds"):
+        for name in ("quick_searches", "grow_batches", "shortcut_rounds", "eager_points"):
             if isinstance(getattr(self, name), bool) or getattr(self, name) < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
         if not self.grow_scale > 0.0:
@@ -189,8 +195,7 @@ class PrmLegs:
         self.roadmap.grow(deadline, focus=focus, scale=self.options.grow_scale)
         self.grown += 1
         if len(self._configs):
-            self._att_idx, self._att_w = self._attach(self._configs)
-            self._att_status = np.full(self._att_idx.shape, UNKNOWN, dtype=np.int8)
+            self._att_idx, self._att_w, self._att_status = self._attach(self._configs)
         self._changed()
 
     def _changed(self) -> None:
@@ -198,16 +203,35 @@ class PrmLegs:
         self._matrix = None
         self._rows.clear()
 
-    def _attach(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The ``attach`` nearest roadmap nodes ``(B, attach)`` of ``configs`` and their distances
-        (``inf`` where the roadmap has fewer nodes)."""
+    def _attach(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``attach`` nearest roadmap nodes ``(B, attach)`` of ``configs``, their distances
+        (``inf`` where the roadmap has fewer nodes) and the edges' statuses after the eager checks."""
         k = self.options.attach
         idx, d = self.roadmap.index.nearest(configs, k)
         pad = k - idx.shape[1]
         if pad:
             idx = np.pad(idx, ((0, 0), (0, pad)))
             d = np.pad(d, ((0, 0), (0, pad)), constant_values=np.inf)
-        return idx, d
+        status = np.full(idx.shape, UNKNOWN, dtype=np.int8)
+        live = np.flatnonzero(np.isfinite(d).ravel())
+        if len(live):
+            qa = self.roadmap.nodes[idx.ravel()[live]]
+            qb = np.repeat(configs, k, axis=0)[live]
+            status.flat[live[self._eager_invalid(qa, qb)]] = INVALID
+        return idx, d, status
+
+    def _eager_invalid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Which motions ``a -> b`` ``(E, n)`` fold or hit an obstacle at one of ``eager_points``
+        evenly spaced states (one validity call): invalid for sure."""
+        bad = folds(self.problem.arm, a, b)
+        points = self.options.eager_points
+        live = np.flatnonzero(~bad)
+        if points and len(live):
+            t = np.arange(1, points + 1) / (points + 1)
+            states = self.roadmap.space.interpolate(a[live, None, :], b[live, None, :], t[None, :])
+            ok = self.problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points)
+            bad[live[~ok.all(axis=1)]] = True
+        return bad
 
     def ids(self, configs: np.ndarray) -> np.ndarray:
         """Ids ``(B,)`` of configurations ``(B, n)``; new ones are attached (one neighbour query)."""
@@ -220,11 +244,11 @@ class PrmLegs:
                 fresh.append(k)
         if fresh:
             new = configs[fresh]
-            idx, d = self._attach(new)
+            idx, d, status = self._attach(new)
             self._configs = np.vstack((self._configs, new))
             self._att_idx = np.vstack((self._att_idx, idx))
             self._att_w = np.vstack((self._att_w, d))
-            self._att_status = np.vstack((self._att_status, np.full(idx.shape, UNKNOWN, dtype=np.int8)))
+            self._att_status = np.vstack((self._att_status, status))
         return np.array([self._ids[key] for key in keys], dtype=np.int64)
 
     # ------------------------------------------------------------------ costs
@@ -267,18 +291,32 @@ class PrmLegs:
         if len(a) > len(b):
             return self.costs(b, a).T
         ia, ib = self.ids(a), self.ids(b)
+        line = distance(self.problem.arm, a[:, None, :], b[None, :, :], self.problem.cost_metric)
         if self.options.estimate is Estimate.LINE:
-            out = distance(self.problem.arm, a[:, None, :], b[None, :, :], self.problem.cost_metric)
+            out = line
         else:
             out = self._roadmap_costs(ia, ib)
+            # pairs closer than the roadmap's resolution at either end: the direct edge, lazily (as
+            # if both were roadmap nodes joined to their nearest neighbours)
+            near = line <= np.maximum(self._radius(ia)[:, None], self._radius(ib)[None, :])
+            out = np.where(near, np.minimum(out, line), out)
         where = {int(j): c for c, j in enumerate(ib)}
         for r, i in enumerate(ia.tolist()):
+            for j, ok in self._direct.get(i, {}).items():
+                c = where.get(j)
+                if c is not None and not ok and out[r, c] == line[r, c]:
+                    out[r, c] = self._roadmap_costs(ia[r: r + 1], ib[c: c + 1])[0, 0]
             for j, cost in self._known.get(i, {}).items():
                 c = where.get(j)
                 if c is not None:
                     out[r, c] = cost
         out[ia[:, None] == ib[None, :]] = 0.0
         return out
+
+    def _radius(self, ids: np.ndarray) -> np.ndarray:
+        """Distance ``(B,)`` from configurations ``ids`` to their farthest attach node."""
+        w = self._att_w[ids]
+        return np.where(np.isfinite(w), w, 0.0).max(axis=1, initial=0.0)
 
     def _roadmap_costs(self, ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
         """Lazy roadmap path lengths ``(k, m)`` between configurations ``ia`` and ``ib``."""
