@@ -169,14 +169,20 @@ def test_prebuilt_roadmap_is_shared(cluttered):
     assert len(roadmap) == nodes or legs.grown
 
 
+def _tour(problem, seed: int):
+    rng = np.random.default_rng(seed)
+    legs = PrmLegs(problem, PrmLegOptions(roadmap=SMALL), rng)
+    return plan_viewpoint_tour(problem, TourOptions(max_iterations=6, max_time_s=120.0), rng, legs=legs), legs
+
+
 def test_tour_on_roadmap_legs_reaches_checked_coverage(cluttered):
     problem, _ = cluttered
-    rng = np.random.default_rng(0)
-    legs = _legs(problem)
-    legs.rng = rng
-    result = plan_viewpoint_tour(problem, TourOptions(max_iterations=6, max_time_s=120.0), rng, legs=legs)
+    result, legs = _tour(problem, 0)
     report = check_path(problem, result.path)
     assert report.valid, report.problems
     assert report.coverage == pytest.approx(result.coverage)
     assert report.coverage >= 0.9
     assert result.extra["progress"][-1][1] == pytest.approx(report.coverage)
+    assert legs.direct > 0 and legs.quick_joined + legs.searched > 0  # the roadmap joined some legs
+    again, _ = _tour(problem, 0)
+    np.testing.assert_array_equal(again.path, result.path)
