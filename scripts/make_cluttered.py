@@ -14,11 +14,12 @@ The same seed gives the same file.
 
 Usage: ``python scripts/make_cluttered.py [--seeds 1 2 3 4] [--gap W] [--out problems]`` writes
 ``cluttered_pocket_<seed>.json`` per seed. Without ``--gap`` each default seed gets its bundled
-map's gap (:data:`DEFAULT_GAPS`: open pockets 1 and 2, gated pockets 5 and 6), so the command
-without arguments rewrites the four bundled maps exactly. (Seeds 3 and 4 gave maps whose goal is
-not really cut off — ``rrt-connect`` needed a few dozen iterations — and are no longer bundled;
-seeds 5 and 6 were picked among the gated maps of seeds 5 to 12 by the check run's iteration
-count logged below.)
+map's gap (:data:`DEFAULT_GAPS`: open pockets 1 and 2, gated pocket 5), so the command without
+arguments rewrites the three bundled maps exactly. (Seeds 3 and 4 gave maps whose goal is not
+really cut off — ``rrt-connect`` needed a few dozen iterations — and are no longer bundled. Seed 5
+was picked among the gated maps of seeds 5 to 12 by the check run's iteration count logged
+below; seed 6's gated map was dropped because the baselines' damped-least-squares IK found no
+valid goal state for 4 to 5 of 20 seeds there, which is not a planning difficulty.)
 """
 
 from __future__ import annotations
@@ -43,12 +44,12 @@ REPO = Path(__file__).resolve().parent.parent
 #: Course-compatible bounds of a 300 x 300 world.
 BOUNDS = (0.0, 0.0, 299.0, 299.0)
 #: Default seeds of the bundled maps.
-DEFAULT_SEEDS = (1, 2, 5, 6)
+DEFAULT_SEEDS = (1, 2, 5)
 #: Gap (units) of each bundled map's pocket opening (``None``: the whole side is open). A 14-unit
 #: gap is about the narrowest the damped-least-squares IK of the baselines' goal states
 #: (:func:`planner.motion.goals.make_goal_region`) still mostly solves (a 10-unit gap: it found
 #: no valid goal state for 1 to 4 of 10 seeds).
-DEFAULT_GAPS: dict[int, float | None] = {1: None, 2: None, 5: 14.0, 6: 14.0}
+DEFAULT_GAPS: dict[int, float | None] = {1: None, 2: None, 5: 14.0}
 #: Pocket: inner half-width (units), wall thickness (units); the goal sits at its centre.
 POCKET_HALF, POCKET_WALL = 11.0, 8.0
 #: Goal distance from the base (units): inside the arm's reach, away from the base corner.
