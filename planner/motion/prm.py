@@ -3,7 +3,8 @@
 Each growth round adds a batch of valid nodes to a :class:`~planner.motion.roadmap.Roadmap`
 (uniform samples screened by the bounds, plus Gaussian and bridge-test samples near obstacles
 and in narrow passages; one validity call per chunk), connects every node to its exact ``k``
-nearest neighbours under the planning metric, and queries it: the start and the goal states
+nearest neighbours under the planning metric (every new edge's midpoint checked at once, one
+call: ``eager_points``), and queries it: the start and the goal states
 (closed-form inverse kinematics for a position goal,
 :meth:`~planner.motion.roadmap_sampling.NodeSampler.reaching`) join as temporary nodes, Dijkstra finds the
 shortest path, and only that path's unchecked edges are certified, in ONE batched motion call;
