@@ -9,6 +9,10 @@ edges leave the graph. It stops when the shortest path has only valid edges (the
 path is left. The screen makes most failing rounds cost a state check instead of a certified
 motion check. :func:`lazy_all_pairs` does the same for the shortest paths between every pair of
 a set of nodes, checking the edges of all of them in one call per stage and round.
+:class:`AttachedSearch` answers a query on a roadmap's own (cached) graph without rebuilding it:
+the query's temporary edges (start and goal attachments, direct motions) stay apart, one
+multi-source Dijkstra from the goals runs on the roadmap's CSR matrix with the goals' rows
+appended, and the start picks its best attachment from the distances.
 """
 
 from __future__ import annotations
@@ -123,6 +127,12 @@ class LazyGraph:
         self._entry_key = np.repeat(np.arange(n_nodes, dtype=np.int64), np.diff(lay.indptr)) * n_nodes + lay.indices
         data = np.where(status[self.entry_edge] == INVALID, np.inf, weight[self.entry_edge])
         self.matrix = sp.csr_matrix((data, lay.indices, lay.indptr), shape=(n_nodes, n_nodes))
+
+    def resync(self) -> None:
+        """Take every edge whose status is invalid out of the searched graph (after the status
+        array, which may be shared, was changed elsewhere); O(entries)."""
+        np.copyto(self.matrix.data, np.where(self.status[self.entry_edge] == INVALID, np.inf,
+                                             self.weight[self.entry_edge]))
 
     def invalidate(self, edges: np.ndarray) -> None:
         """Mark ``edges`` invalid and take them out of the searched graph."""
@@ -307,3 +317,166 @@ def lazy_all_pairs(graph: LazyGraph, nodes: np.ndarray, tests: EdgeTests, max_se
         if deadline.expired():
             break
     return np.minimum(cost, cost.T), pred, False
+
+
+#: ``test(a, b) -> ok``: test the motions ``a[k] -> b[k]`` (states ``(m, n)`` each): boolean ``(m,)``.
+MotionTest = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class MotionTests:
+    """The two motion tests of :class:`AttachedSearch` (``screen`` necessary, ``certify`` decides)."""
+
+    screen: MotionTest
+    certify: MotionTest
+
+
+@dataclass
+class Attachment:
+    """A query's temporary edges, each oriented the way every path uses it (``tail -> head``).
+
+    Query node numbering: roadmap nodes ``0..N-1``, the start ``N``, goal ``g`` at ``N + 1 + g``.
+    Three kinds: start attachments ``N -> j``, goal attachments ``j -> N + 1 + g`` and direct
+    motions ``N -> N + 1 + g``. ``status`` is :data:`UNKNOWN`, :data:`SCREENED`,
+    :data:`VALID_FORWARD` (certified ``tail -> head``) or :data:`INVALID`.
+    """
+
+    tail: np.ndarray
+    head: np.ndarray
+    weight: np.ndarray
+    status: np.ndarray
+
+
+class AttachedSearch:
+    """Lazy shortest path from a query's start to its nearest goal on a roadmap graph that is not
+    rebuilt (see the module docstring).
+
+    Parameters
+    ----------
+    base
+        The roadmap's own edges (its status array is the roadmap's: what the search learns stays).
+    states
+        Configurations of every query node ``(N + 1 + G, n)``.
+    temp
+        The query's temporary edges.
+    n_goals
+        Number of goal configurations ``G``.
+    goal_nodes
+        Roadmap nodes that count as goals too.
+    tests
+        The screen and the certified check of motions.
+    stats
+        Counters, updated.
+    """
+
+    def __init__(self, base: LazyGraph, states: np.ndarray, temp: Attachment, n_goals: int, goal_nodes: np.ndarray,
+                 tests: MotionTests, stats: LazyStats) -> None:
+        self.base, self.states, self.temp, self.tests, self.stats = base, states, temp, tests, stats
+        self.n, self.n_goals = base.n_nodes, n_goals
+        self.sources = np.concatenate((np.arange(self.n, self.n + n_goals), np.asarray(goal_nodes, dtype=np.int64)))
+
+    def run(self, max_searches: int, deadline: Deadline, screen_around: bool = True) -> np.ndarray | None:
+        """The certified node path (query numbering, start first), or ``None`` when no path is
+        left, after ``max_searches`` searches, or when ``deadline`` expires."""
+        for _ in range(max_searches):
+            if deadline.expired():
+                return None
+            found = self._candidate()
+            if found is None:
+                return None
+            nodes, inner, temp_ids = found
+            edges, forward = self.base.edges_of(inner) if len(inner) > 1 else (np.zeros(0, np.int64),
+                                                                                 np.zeros(0, bool))
+            if self._screen(edges, forward, temp_ids, inner if screen_around else None, nodes[-1]) and \
+                    self._certify(edges, forward, temp_ids):
+                return nodes
+        return None
+
+    def _matrix(self) -> sp.csr_matrix:
+        """The roadmap's matrix with a row per goal holding its live attachments (outgoing only)."""
+        t, n, g = self.temp, self.n, self.n_goals
+        pick = np.flatnonzero((t.tail < n) & (t.status != INVALID))
+        rows = t.head[pick] - n - 1
+        order = np.argsort(rows, kind="stable")
+        pick, rows = pick[order], rows[order]
+        m = self.base.matrix
+        indptr = np.concatenate((m.indptr, m.indptr[-1] + np.cumsum(np.bincount(rows, minlength=g))))
+        return sp.csr_matrix((np.concatenate((m.data, t.weight[pick])), np.concatenate((m.indices, t.tail[pick])),
+                              indptr), shape=(n + g, n + g))
+
+    def _candidate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The shortest path through live edges: query nodes, its roadmap part, its temporary edges."""
+        t, n = self.temp, self.n
+        dist, pred, _ = dijkstra(self._matrix(), directed=True, indices=self.sources, min_only=True,
+                                 return_predecessors=True)
+        self.stats.searches += 1
+        start = np.flatnonzero((t.tail == n) & (t.status != INVALID))
+        via = t.head[start]
+        cost = t.weight[start] + np.where(via < n, dist[np.minimum(via, n - 1)] if n else np.inf, 0.0)
+        if not len(start) or not np.isfinite(cost.min()):
+            return None
+        first = int(start[np.argmin(cost)])
+        if t.head[first] > n:  # the direct motion
+            return np.array([n, t.head[first]]), np.zeros(0, dtype=np.int64), np.array([first])
+        chain = [int(t.head[first])]
+        while pred[chain[-1]] >= 0:
+            chain.append(int(pred[chain[-1]]))
+        if chain[-1] < n:  # a roadmap node passing the goal test
+            inner = np.array(chain, dtype=np.int64)
+            return np.concatenate(([n], inner)), inner, np.array([first])
+        goal = chain[-1] + 1  # goal row n + g -> query node n + 1 + g
+        inner = np.array(chain[:-1], dtype=np.int64)
+        last = int(np.flatnonzero((t.tail == inner[-1]) & (t.head == goal))[0])
+        return np.concatenate(([n], inner, [goal])), inner, np.array([first, last])
+
+    def _ends(self, edges: np.ndarray, forward: np.ndarray, temp_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.base.pairs[edges]
+        tail = np.concatenate((np.where(forward, p[:, 0], p[:, 1]), self.temp.tail[temp_ids]))
+        head = np.concatenate((np.where(forward, p[:, 1], p[:, 0]), self.temp.head[temp_ids]))
+        return self.states[tail], self.states[head]
+
+    def _screen(self, edges: np.ndarray, forward: np.ndarray, temp_ids: np.ndarray, around: np.ndarray | None,
+                goal: int) -> bool:
+        """Screen the path's unknown edges (with ``around``: also every unknown roadmap edge at those
+        nodes and every unknown temporary edge at the start and at the goal reached) in one call;
+        whether every path edge passed."""
+        t, base = self.temp, self.base
+        r_edges, r_fwd, t_ids = edges, forward, temp_ids
+        if around is not None:
+            near, near_fwd = base.edges_at(around)
+            r_edges, r_fwd = np.concatenate((edges, near)), np.concatenate((forward, near_fwd))
+            t_ids = np.flatnonzero((t.tail == self.n) | (t.head == goal))
+        r_edges, first = np.unique(r_edges, return_index=True)
+        r_fwd = r_fwd[first]
+        r_pick, t_pick = base.status[r_edges] == UNKNOWN, t.status[t_ids] == UNKNOWN
+        r_edges, r_fwd, t_ids = r_edges[r_pick], r_fwd[r_pick], t_ids[t_pick]
+        if len(r_edges) + len(t_ids):
+            ok = self.tests.screen(*self._ends(r_edges, r_fwd, t_ids))
+            self.stats.edges_screened += len(ok)
+            self.stats.edges_invalid += int((~ok).sum())
+            r_ok, t_ok = ok[: len(r_edges)], ok[len(r_edges):]
+            base.status[r_edges[r_ok]] = SCREENED
+            base.invalidate(r_edges[~r_ok])
+            t.status[t_ids] = np.where(t_ok, SCREENED, INVALID)
+        return not ((base.status[edges] == INVALID).any() or (t.status[temp_ids] == INVALID).any())
+
+    def _certify(self, edges: np.ndarray, forward: np.ndarray, temp_ids: np.ndarray) -> bool:
+        """Certify the path's edges not yet certified in its direction, in ONE call; whether all are."""
+        t, base = self.temp, self.base
+        st = base.status[edges]
+        done = (st == VALID) | (forward & (st == VALID_FORWARD)) | (~forward & (st == VALID_BACKWARD))
+        r_edges, r_fwd = edges[~done], forward[~done]
+        t_ids = temp_ids[t.status[temp_ids] != VALID_FORWARD]
+        if not len(r_edges) + len(t_ids):
+            return True
+        ok = self.tests.certify(*self._ends(r_edges, r_fwd, t_ids))
+        self.stats.edges_checked += len(ok)
+        self.stats.edges_invalid += int((~ok).sum())
+        r_ok, t_ok = ok[: len(r_edges)], ok[len(r_edges):]
+        st = base.status[r_edges[r_ok]]
+        mine = np.where(r_fwd[r_ok], VALID_FORWARD, VALID_BACKWARD)
+        other = np.where(r_fwd[r_ok], VALID_BACKWARD, VALID_FORWARD)
+        base.status[r_edges[r_ok]] = np.where(st == other, VALID, mine)
+        base.invalidate(r_edges[~r_ok])
+        t.status[t_ids] = np.where(t_ok, VALID_FORWARD, INVALID)
+        return bool(ok.all())

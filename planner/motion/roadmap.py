@@ -48,13 +48,14 @@ from planner.motion.lazy_graph import (
     VALID,
     VALID_BACKWARD,
     VALID_FORWARD,
+    AttachedSearch,
+    Attachment,
     EdgeTests,
     Layout,
     LazyGraph,
     LazyStats,
+    MotionTests,
     lazy_all_pairs,
-    lazy_shortest,
-    prescreen,
     walk,
 )
 from planner.motion.neighbours import MetricKeys, NeighbourIndex
@@ -220,6 +221,7 @@ class Roadmap:
         #: Work of all queries so far.
         self.stats = LazyStats()
         self._cached_layout: tuple[np.ndarray, Layout] | None = None
+        self._cached_base: LazyGraph | None = None
 
     @classmethod
     def build(cls, problem: Problem, options: RoadmapOptions | None = None,
@@ -357,35 +359,38 @@ class Roadmap:
 
     def _tests(self, graph: LazyGraph, states: np.ndarray) -> EdgeTests:
         """The batched screen and certified check of ``graph``'s edges (``states``: all its nodes)."""
-        motion, validity, space = self.problem.motion, self.problem.validity, self.space
-        resolution = self.options.screen_resolution or self.problem.motion_options.resolution
 
         def ends(edges: np.ndarray, forward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             p = graph.pairs[edges]
             return states[np.where(forward, p[:, 0], p[:, 1])], states[np.where(forward, p[:, 1], p[:, 0])]
 
         def screen(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
-            a, b = ends(edges, forward)
-            ok = ~folds(self.problem.arm, a, b)
-            # midpoints first (most failing edges fail there; every edge passed that test when
-            # it was made if edges are checked eagerly), then every screen state of the rest
-            mid = np.flatnonzero(ok)
-            if len(mid) and not self.options.eager_points:
-                ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
-            live = np.flatnonzero(ok)
-            m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
-            owner = np.repeat(live, m)
-            if len(owner):
-                first = np.concatenate(([0], np.cumsum(m)[:-1]))
-                local = np.arange(len(owner)) - np.repeat(first, m)
-                t = (local + 1) / (np.repeat(m, m) + 1)
-                np.logical_and.at(ok, owner, validity.is_valid(space.interpolate(a[owner], b[owner], t)))
-            return ok
+            return self._screen_motions(*ends(edges, forward))
 
         def certify(edges: np.ndarray, forward: np.ndarray) -> np.ndarray:
-            return motion.motions_valid(*ends(edges, forward))
+            return self.problem.motion.motions_valid(*ends(edges, forward))
 
         return EdgeTests(screen=screen, certify=certify)
+
+    def _screen_motions(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The screen of motions ``a -> b`` ``(M, n)`` each: folding, then the states every
+        ``screen_resolution`` of the displacement bound (midpoints first unless every edge's
+        midpoint was checked when it was made), one validity call per stage: ``(M,)``."""
+        motion, validity, space = self.problem.motion, self.problem.validity, self.space
+        resolution = self.options.screen_resolution or self.problem.motion_options.resolution
+        ok = ~folds(self.problem.arm, a, b)
+        mid = np.flatnonzero(ok)
+        if len(mid) and not self.options.eager_points:
+            ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
+        live = np.flatnonzero(ok)
+        m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
+        owner = np.repeat(live, m)
+        if len(owner):
+            first = np.concatenate(([0], np.cumsum(m)[:-1]))
+            local = np.arange(len(owner)) - np.repeat(first, m)
+            t = (local + 1) / (np.repeat(m, m) + 1)
+            np.logical_and.at(ok, owner, validity.is_valid(space.interpolate(a[owner], b[owner], t)))
+        return ok
 
     def _learn(self, graph: LazyGraph) -> None:
         """Keep what a query's graph learned about the roadmap's own edges."""
@@ -414,25 +419,47 @@ class Roadmap:
         """
         deadline = deadline or Deadline()
         goals = np.atleast_2d(np.asarray(goals, dtype=float))
-        configs = np.vstack((np.asarray(start, dtype=float)[None], goals))
-        direct = np.stack((np.zeros(len(goals), dtype=np.int64), np.arange(1, len(goals) + 1)), axis=1)
-        graph, states = self._graph(configs, direct)
         n = len(self.nodes)
-        targets = np.arange(n + 1, n + 1 + len(goals))
-        if goal_test is not None and n:
-            targets = np.concatenate((targets, np.flatnonzero(goal_test(self.nodes))))
+        states = np.vstack((self.nodes, np.asarray(start, dtype=float)[None], goals))
+        targets = np.flatnonzero(goal_test(self.nodes)) if goal_test is not None and n else np.zeros(0, np.int64)
         stats = LazyStats()
-        tests = self._tests(graph, states)
-        if not self.options.eager_points:  # fully lazy: screen the query's own edges before the first search
-            prescreen(graph, np.arange(len(self.pairs), len(graph.pairs)), tests, stats)
-        nodes = lazy_shortest(graph, n, targets, tests, self.options.max_searches, deadline, stats,
-                              self.options.screen_around)
-        self._learn(graph)
+        tests = MotionTests(screen=self._screen_motions, certify=self.problem.motion.motions_valid)
+        search = AttachedSearch(self._base(), states, self._attachment(states[n:]), len(goals), targets, tests, stats)
+        nodes = search.run(self.options.max_searches, deadline, self.options.screen_around)
         self._count(stats)
         if nodes is None:
             return QueryOutcome(None, stats=stats)
         return QueryOutcome(states[nodes].copy(), goal=int(nodes[-1]) - n - 1 if nodes[-1] > n else -1,
                             nodes=nodes, stats=stats)
+
+    def _base(self) -> LazyGraph:
+        """The roadmap's own edges as a graph sharing :attr:`status` (cached while the edge and
+        status arrays are the same objects; re-synchronised with the statuses on every call)."""
+        cached = self._cached_base
+        if cached is None or cached.pairs is not self.pairs or cached.status is not self.status:
+            cached = self._cached_base = LazyGraph(len(self.nodes), self.pairs, self.weight, self.status,
+                                                   self._layout())
+        else:
+            cached.resync()
+        return cached
+
+    def _attachment(self, configs: np.ndarray) -> Attachment:
+        """The temporary edges of a query's ``configs`` (the start, then the goals): each to its
+        ``k`` nearest roadmap nodes, and the start to every goal; the eager checks applied."""
+        n, m = len(self.nodes), len(configs)
+        idx, d = self.index.nearest(configs, self.options.neighbours)
+        k = idx.shape[1]
+        goals = np.arange(n + 1, n + m)
+        mk, qa, qb = self.metric_keys, configs[:1], configs[1:]
+        tail = np.concatenate((np.full(k, n), idx[1:].ravel(), np.full(m - 1, n))).astype(np.int64)
+        head = np.concatenate((idx[0], np.repeat(goals, k), goals)).astype(np.int64)
+        weight = np.concatenate((d.ravel(), mk.true_distance(qa, mk.keys(qa), qb, mk.keys(qb)).ravel()))
+        keep = np.isfinite(weight)
+        tail, head, weight = tail[keep], head[keep], np.maximum(weight[keep], MIN_WEIGHT)
+        status = np.full(len(tail), UNKNOWN, dtype=np.int8)
+        states = np.vstack((self.nodes, configs))
+        status[self._eager_invalid(states[tail], states[head])] = INVALID
+        return Attachment(tail=tail, head=head, weight=weight, status=status)
 
     def _count(self, stats: LazyStats) -> None:
         self.stats.searches += stats.searches

@@ -23,10 +23,13 @@ from planner.motion.lazy_graph import (
     INVALID,
     UNKNOWN,
     VALID_FORWARD,
+    AttachedSearch,
+    Attachment,
     EdgeTests,
     Layout,
     LazyGraph,
     LazyStats,
+    MotionTests,
     lazy_shortest,
 )
 from planner.motion.neighbours import MetricKeys, NeighbourIndex
@@ -256,6 +259,50 @@ def test_lazy_search_screen_failure_skips_certification() -> None:
                          LazyStats())
     assert path.tolist() == [0, 2, 3]
     assert 1 not in certified and 0 not in certified  # the screened-out path was never certified
+
+
+def _attached() -> tuple[AttachedSearch, list[set], LazyStats]:
+    """The line graph as a roadmap; start S = 4 attached to node 0, goal G = 5 attached to node 3
+    and directly to S (invalid). States are the node numbers, so the tests see which edges."""
+    graph, _ = _line_graph()
+    temp = Attachment(tail=np.array([4, 3, 4]), head=np.array([0, 5, 5]), weight=np.array([1.0, 1.0, 0.5]),
+                      status=np.zeros(3, dtype=np.int8))
+    calls: list[set] = []
+    bad = {(1, 3), (3, 1), (4, 5)}
+
+    def certify(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        calls.append({(int(x), int(y)) for x, y in zip(a[:, 0], b[:, 0])})
+        return np.array([(int(x), int(y)) not in bad for x, y in zip(a[:, 0], b[:, 0])])
+
+    def screen(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.ones(len(a), dtype=bool)
+
+    stats = LazyStats()
+    states = np.arange(6, dtype=float)[:, None]
+    return AttachedSearch(graph, states, temp, 1, np.zeros(0, dtype=np.int64), MotionTests(screen, certify),
+                          stats), calls, stats
+
+
+def test_attached_search_certifies_only_candidate_paths_in_path_order() -> None:
+    search, calls, stats = _attached()
+    nodes = search.run(10, Deadline())
+    assert nodes.tolist() == [4, 0, 2, 3, 5]
+    # the direct motion (shortest), then S-0-1-3-G, then S-0-2-3-G: one certification call each
+    assert calls[0] == {(4, 5)}
+    assert calls[1] == {(4, 0), (0, 1), (1, 3), (3, 5)}
+    assert calls[2] == {(0, 2), (2, 3)}  # the edges certified before are not checked again
+    assert stats.searches == 3 and len(calls) == 3
+    assert search.base.status[1] == INVALID and search.temp.status[2] == INVALID
+    assert search.base.status[2] == VALID_FORWARD  # 0 -> 2, the stored direction
+
+
+def test_attached_search_sees_statuses_changed_elsewhere() -> None:
+    """An edge marked invalid in the shared status array is out of the search after a resync."""
+    search, calls, _ = _attached()
+    search.base.status[1] = INVALID
+    search.base.resync()
+    search.run(10, Deadline())
+    assert all((1, 3) not in c for c in calls)
 
 
 def test_extended_layout_equals_a_fresh_one() -> None:
