@@ -116,6 +116,7 @@ def _summary(name: str, runs: list[Run], base: list[Run], cap: float) -> None:
     line = (f"  {name:9s}: full {reached}/{len(runs)}, to full median {statistics.median(full):.2f} s "
             f"(misses as cap {statistics.median(capped):.2f} s), "
             f"run median {statistics.median(r.total_s for r in runs):.2f} s, "
+            f"coverage median {statistics.median(r.coverage for r in runs):.3f}, "
             f"cost median {statistics.median(r.cost for r in runs):.1f}, all valid {all(r.valid for r in runs)}")
     if runs is not base:
         pairs = [(r, b) for r, b in zip(runs, base) if np.isfinite(r.full_s) and np.isfinite(b.full_s)]
