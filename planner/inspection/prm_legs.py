@@ -6,15 +6,19 @@ use (or passed in, e.g. loaded from a ``planner roadmap build`` file) and shared
 the run, so what one leg learns about the roadmap's edges every later leg reuses.
 
 Every configuration the tour asks about is *attached* to its ``attach`` nearest roadmap nodes
-(the problem's cost metric) by lazy edges: not checked until a search uses them, and what a
-search learns about them is kept.
+(the problem's cost metric) by lazy edges: when attached they get only the cheap eager checks
+(folding, ``eager_points`` states; one call per batch), the certified check waits until a search
+uses them, and what a search learns about them is kept.
 
 ``costs(sources, targets)``
     The length of the shortest roadmap path ``source -> attach node -> ... -> attach node ->
     target`` over every edge not known to be invalid (true metric lengths, one multi-source
-    Dijkstra for all source rows: a virtual node per source joined to its attach nodes); for a
-    pair already joined (a valid direct motion, or a leg a search found), the cost of the leg
-    returned; ``inf`` between components. Never below the straight-line distance.
+    Dijkstra for all source rows: a virtual node per source joined to its attach nodes), or the
+    straight line where that is shorter and the two are closer than the roadmap's resolution
+    at either end (the distance to its farthest attach node: the direct edge a PRM would have
+    made, unless known invalid); for a pair already joined (a valid direct motion, or a leg a
+    search found), the cost of the leg returned; ``inf`` between components. Never below the
+    straight-line distance. :attr:`Estimate.LINE` reports straight lines instead.
 ``quick(sources, targets)``
     The direct motions (one batched motion check), then for each leg that fails a lazy roadmap
     search of at most ``quick_searches`` Dijkstra rounds (each one batched screen and one
