@@ -91,6 +91,9 @@ class PrmOptions:
         The screen of a candidate path also takes every unknown edge at its nodes.
     eager_points
         States of every new edge checked when it is made (one call per batch; ``0``: fully lazy).
+    certify_refine
+        Small certification batches are sampled up to this many times finer than the motion
+        checker's resolution (fewer bisection rounds, the same guarantee; ``1``: never).
     metric
         Planning metric of the neighbours and edge weights; ``None``: the problem's cost metric.
     goal_mode
@@ -116,6 +119,7 @@ class PrmOptions:
     screen_resolution: float | None = None
     screen_around: bool = True
     eager_points: int = 1
+    certify_refine: float = 4.0
     metric: Metric | None = None
     goal_mode: GoalMode = GoalMode.POSITION
     ik_solutions: int = 12
@@ -137,7 +141,8 @@ class PrmOptions:
                               gaussian_std=self.gaussian_std, bridge_std=self.bridge_std, focus_std=self.focus_std,
                               neighbours=self.neighbours, max_draws=self.max_draws,
                               max_searches=self.max_searches, screen_resolution=self.screen_resolution,
-                              screen_around=self.screen_around, eager_points=self.eager_points, metric=metric)
+                              screen_around=self.screen_around, eager_points=self.eager_points,
+                              certify_refine=self.certify_refine, metric=metric)
 
 
 def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,

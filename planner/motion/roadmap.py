@@ -37,6 +37,7 @@ import numpy as np
 from planner.core.arm import Arm, wrap_angle
 from planner.core.budget import Deadline
 from planner.core.metrics import Metric, joint_delta
+from planner.core.motion_check import MotionChecker, MotionOptions
 from planner.core.problem import Problem
 from planner.files.atomic import atomic_output
 from planner.files.errors import InputError
@@ -71,6 +72,10 @@ FORMAT_VERSION = 1
 MIN_WEIGHT = 1e-12
 #: Bits of the lower node index in an edge key (``i << KEY_SHIFT | j``).
 KEY_SHIFT = 32
+#: A certification batch with fewer states than this (at the checker's resolution) starts deeper
+#: in the checker's bisection, up to ``RoadmapOptions.certify_refine`` times finer (see
+#: :meth:`Roadmap._certify_motions`).
+SMALL_CERTIFY_STATES = 128
 #: Parts of a roadmap's signature, each hashed separately so a refusal names what changed.
 SIGNATURE_PARTS = ("arm", "world", "metric", "motion")
 #: Arrays every roadmap file holds, with their dtype kinds.
@@ -118,6 +123,10 @@ class RoadmapOptions:
         (``0``: none, fully lazy). On the cluttered maps the midpoint alone rejects about two
         thirds of the non-folding edges that are invalid, for one state each, instead of
         finding them one search at a time.
+    certify_refine
+        A query certifies a small batch of motions starting up to this many times finer in the
+        motion checker's own bisection (``>= 1``; ``< 2``: never; the same verdict, fewer rounds;
+        see :meth:`Roadmap._certify_motions`).
     metric
         The planning metric (neighbours and edge weights).
     """
@@ -135,6 +144,7 @@ class RoadmapOptions:
     screen_resolution: float | None = None
     screen_around: bool = True
     eager_points: int = 1
+    certify_refine: float = 4.0
     metric: Metric = Metric.JOINTS
 
     def __post_init__(self) -> None:
@@ -144,6 +154,8 @@ class RoadmapOptions:
                 raise ValueError(f"{name} must be an integer >= 0 nodes, got {getattr(self, name)!r}")
         if self.samples + self.gaussian + self.bridge < 1:
             raise ValueError("a roadmap batch needs at least one node (samples + gaussian + bridge >= 1)")
+        if not (self.certify_refine >= 1.0 and math.isfinite(self.certify_refine)):
+            raise ValueError(f"certify_refine must be a finite factor >= 1, got {self.certify_refine}")
         if isinstance(self.eager_points, bool) or self.eager_points < 0:
             raise ValueError(f"eager_points must be an integer >= 0 states, got {self.eager_points!r}")
         for name in ("neighbours", "max_draws", "max_searches"):
@@ -372,6 +384,37 @@ class Roadmap:
 
         return EdgeTests(screen=screen, certify=certify)
 
+    def _certify_motions(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The certified check of motions ``a -> b`` ``(M, n)`` each, in ONE call: ``(M,)``.
+
+        A small batch (fewer than :data:`SMALL_CERTIFY_STATES` states at the checker's
+        resolution, e.g. a query's two attachments on a certified roadmap) starts ``j`` levels
+        down the checker's own bisection: every step the checker would take is handed to it as
+        ``2**j`` equal pieces, checked with ``j`` fewer subdivisions (``2**j`` at most
+        ``options.certify_refine``). The finest level is the checker's, and a step the checker
+        certifies has certified halves (the clearance changes by at most the displacement), so
+        the verdict is the checker's; the bisection takes ``j`` fewer rounds — each a validity
+        call on a few states, which is what a small batch costs.
+        """
+        motion, mo = self.problem.motion, self.problem.motion_options
+        if not len(a):
+            return motion.motions_valid(a, b)
+        steps = np.maximum(1, np.ceil(motion.displacement_bound(a, b) / mo.resolution)).astype(np.int64)
+        room = min(self.options.certify_refine, SMALL_CERTIFY_STATES / float(steps.sum()))
+        levels = min(math.floor(math.log2(room)) if room >= 2.0 else 0, mo.max_subdivisions)
+        if levels == 0:
+            return motion.motions_valid(a, b)
+        pieces = steps << levels
+        owner = np.repeat(np.arange(len(a)), pieces)
+        first = np.concatenate(([0], np.cumsum(pieces)[:-1]))
+        k = np.arange(len(owner)) - first[owner]
+        lo = self.space.interpolate(a[owner], b[owner], k / pieces[owner])
+        hi = self.space.interpolate(a[owner], b[owner], (k + 1) / pieces[owner])
+        lo[first], hi[first + pieces - 1] = a, b  # the motions' own ends, exactly
+        checker = MotionChecker(self.problem.validity, MotionOptions(resolution=mo.resolution,
+                                                                     max_subdivisions=mo.max_subdivisions - levels))
+        return np.logical_and.reduceat(checker.motions_valid(lo, hi), first)
+
     def _screen_motions(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The screen of motions ``a -> b`` ``(M, n)`` each: folding, then the states every
         ``screen_resolution`` of the displacement bound (midpoints first unless every edge's
@@ -423,7 +466,7 @@ class Roadmap:
         states = np.vstack((self.nodes, np.asarray(start, dtype=float)[None], goals))
         targets = np.flatnonzero(goal_test(self.nodes)) if goal_test is not None and n else np.zeros(0, np.int64)
         stats = LazyStats()
-        tests = MotionTests(screen=self._screen_motions, certify=self.problem.motion.motions_valid)
+        tests = MotionTests(screen=self._screen_motions, certify=self._certify_motions)
         search = AttachedSearch(self._base(), states, self._attachment(states[n:]), len(goals), targets, tests, stats)
         nodes = search.run(self.options.max_searches, deadline, self.options.screen_around)
         self._count(stats)

@@ -165,6 +165,21 @@ def test_eager_checks_reject_only_invalid_edges(cluttered_motion: Problem) -> No
     assert (lazy.status[lazy.status != UNKNOWN] == INVALID).all()
 
 
+def test_refined_certification_gives_the_checkers_verdict(cluttered_motion: Problem) -> None:
+    """Small batches start deeper in the bisection; the verdict is the motion checker's own."""
+    rm = Roadmap(cluttered_motion, RoadmapOptions(certify_refine=8.0), np.random.default_rng(0))
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-math.pi, math.pi, (60_000, 4))
+    q = q[cluttered_motion.validity.is_valid(q)][:800]
+    a, b = q, q + rng.normal(0.0, 0.6, q.shape)
+    ok = cluttered_motion.validity.is_valid(b)
+    a, b = a[ok], b[ok]
+    truth = cluttered_motion.motion.motions_valid(a, b)
+    assert 0.2 < truth.mean() < 0.8  # both verdicts are common
+    mine = np.concatenate([rm._certify_motions(a[i: i + 2], b[i: i + 2]) for i in range(0, len(a), 2)])
+    assert np.array_equal(mine, truth)
+
+
 @pytest.mark.parametrize("bad", [{"samples": -1}, {"growth": 0.5}, {"neighbours": 0}, {"gaussian_std": 0.0},
                                  {"max_iterations": 0}, {"ik_solutions": 0}, {"samples": 0, "gaussian": 0, "bridge": 0},
                                  {"max_searches": 0}, {"metric": "nope"},
