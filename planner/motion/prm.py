@@ -1,8 +1,9 @@
 """Lazy, batched probabilistic roadmap (``prm``): many samples and edges per call, few checks.
 
 Each growth round adds a batch of valid nodes to a :class:`~planner.motion.roadmap.Roadmap`
-(uniform samples screened by the bounds, plus Gaussian and bridge-test samples near obstacles
-and in narrow passages; one validity call per chunk), connects every node to its exact ``k``
+(uniform samples screened by the bounds and focus samples around the query's start and goal
+states, optionally Gaussian and bridge-test samples near obstacles and in narrow passages; one
+validity call per chunk), connects every node to its exact ``k``
 nearest neighbours under the planning metric (every new edge's midpoint checked at once, one
 call: ``eager_points``), and queries it: the start and the goal states
 (closed-form inverse kinematics for a position goal,
@@ -60,7 +61,10 @@ class PrmOptions:
     max_iterations
         Growth rounds: roadmap batches added before giving up (a count; decides by default).
     samples
-        Valid uniform nodes per batch.
+        Valid uniform nodes per batch. The defaults (200 uniform, 50 focus, no Gaussian or bridge
+        nodes, doubling batches) were the fastest of the settings tried on the cluttered maps
+        and the room (``scripts/bench_prm.py``): the goal states' focus nodes already sit next
+        to the obstacles that matter, and every extra sampler costs its own validity calls.
     gaussian
         Valid Gaussian nodes (near obstacles) per batch.
     bridge
@@ -105,10 +109,10 @@ class PrmOptions:
 
     max_time_s: float = 10.0
     max_iterations: int = DEFAULT_ROUNDS
-    samples: int = 150
-    gaussian: int = 50
+    samples: int = 200
+    gaussian: int = 0
     bridge: int = 0
-    focus: int = 100
+    focus: int = 50
     gaussian_std: float = 0.15
     bridge_std: float = 0.5
     focus_std: float = 0.3
