@@ -56,9 +56,10 @@ def test_roadmap_of_another_metric_is_refused(cluttered):
         PrmLegs(problem, rng=np.random.default_rng(0), roadmap=other)
 
 
-def test_legs_are_valid_and_costs_are_their_true_costs(cluttered):
+@pytest.mark.parametrize("hubs", [True, False])
+def test_legs_are_valid_and_costs_are_their_true_costs(cluttered, hubs):
     problem, qs = cluttered
-    legs = _legs(problem)
+    legs = _legs(problem, hubs=hubs)
     assert isinstance(legs, LegPlanner)
     a, b = qs[:30], qs[30:60]
     direct_ok = problem.motion.motions_valid(a, b)
@@ -79,9 +80,10 @@ def test_legs_are_valid_and_costs_are_their_true_costs(cluttered):
     assert legs.direct == int(direct_ok.sum()) and legs.quick_joined + legs.searched > 0
 
 
-def test_costs_bound_straight_line_and_are_symmetric(cluttered):
+@pytest.mark.parametrize("hubs", [True, False])
+def test_costs_bound_straight_line_and_are_symmetric(cluttered, hubs):
     problem, qs = cluttered
-    legs = _legs(problem)
+    legs = _legs(problem, hubs=hubs)
     c = legs.costs(qs[:5], qs)
     straight = distance(problem.arm, qs[:5, None, :], qs[None, :, :], problem.cost_metric)
     finite = np.isfinite(c)
