@@ -19,7 +19,12 @@ Three kinds of edit, all expressed as one *candidate* type (a stretch from a poi
 * partial shortcut: only a joint subset moves straight from ``A`` to ``B``; the other joints keep
   their old values at the waypoints in between (useful when one joint detours and the others must
   not);
-* greedy: from each waypoint, the farthest later waypoint reachable by one valid motion.
+* greedy: from each waypoint, the farthest later waypoint reachable by one valid motion;
+* pull (``pull_share``): one interior waypoint moves toward the straight motion between its
+  neighbours — either straight toward its projection on it, or along the null space of the
+  camera pose (end-effector position and heading, so what it sees barely changes) followed by one
+  Newton step back to its old pose; interior waypoints are drawn in proportion to their detour
+  (the cost of their two motions minus the direct motion's).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.arm import Arm
 from planner.core.budget import Deadline, resolve
 from planner.core.metrics import Metric, interpolate, joint_delta, joints_distance_from_positions, normalise
 from planner.core.problem import Problem
@@ -42,6 +48,10 @@ MIN_GAIN = 1e-6
 SCREEN_STATES = 4
 #: Greedy shortcutting tries targets at these offsets ahead, then doubles (waypoints).
 _GREEDY_FIRST_OFFSETS = (2, 3, 4, 6)
+#: Pull edits move a waypoint a fraction ``2 ** -u`` of the way, ``u`` uniform in ``[0, this]``.
+PULL_OCTAVES = 4.0
+#: Share of the pull edits that move in the null space of the camera pose (the rest move straight).
+PULL_NULL_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -64,11 +74,9 @@ class ShortcutOptions:
         Fraction of the candidates of a round that are partial shortcuts (``[0, 1]``).
     vertex_share
         Fraction of the full shortcuts whose ends snap to waypoints (vertex reduction).
-    greedy
-        Run greedy passes (before and after the random rounds).
-    max_time_s
-        Wall-clock cap (seconds) of all passes together: no greedy step and no random round
-        starts after it (nor after the caller's deadline). The rounds bound the work first.
+    pull_share
+        Fraction of the candidates of a round that are pull edits (``[0, 1]``; taken before the
+        partial and full shortcuts share the rest).
     """
 
     max_rounds: int = 200
@@ -79,6 +87,7 @@ class ShortcutOptions:
     vertex_share: float = 0.3
     greedy: bool = True
     max_time_s: float = 5.0
+    pull_share: float = 0.0
 
     def __post_init__(self) -> None:
         if self.max_rounds < 0:
@@ -89,7 +98,7 @@ class ShortcutOptions:
             raise ValueError(f"patience must be >= 1, got {self.patience}")
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
-        for name in ("partial_share", "vertex_share"):
+        for name in ("partial_share", "vertex_share", "pull_share"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"{name} must be a fraction in [0, 1], got {v}")
@@ -229,6 +238,56 @@ def _partial_candidates(w: _WorkPath, a: np.ndarray, ta: np.ndarray, b: np.ndarr
     counts = np.array([len(r) for r in runs], dtype=int)
     new = np.concatenate(runs) if runs else np.zeros((0, arm.n_joints))
     return _Candidates(a=a, b=b, new=new, start=np.concatenate(([0], np.cumsum(counts))))
+
+
+def _pose_jacobian(arm: Arm, q: np.ndarray) -> np.ndarray:
+    """Jacobians ``(M, 3, n)`` of the end-effector pose (x, y, heading) at configurations ``(M, n)``."""
+    pos = arm.joint_positions(q)
+    lever = pos[:, -1:, :] - pos[:, :-1, :]                          # joint j -> end effector
+    return np.stack((-lever[..., 1], lever[..., 0], np.ones(lever.shape[:-1])), axis=1)
+
+
+def _pose(arm: Arm, q: np.ndarray) -> np.ndarray:
+    """End-effector poses ``(M, 3)``: position and unwrapped heading (radians)."""
+    return np.concatenate((arm.end_effector(q), (arm.base_angle + q.sum(axis=-1))[:, None]), axis=1)
+
+
+def _null_steps(arm: Arm, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``direction`` ``(M, n)`` projected on the null space of the pose Jacobian at ``q``."""
+    jac = _pose_jacobian(arm, q)
+    pinv = np.linalg.pinv(jac)                                        # (M, n, 3)
+    return direction - np.einsum("mij,mj->mi", pinv, np.einsum("mij,mj->mi", jac, direction))
+
+
+def _pull_candidates(w: _WorkPath, rng: np.random.Generator, m: int) -> _Candidates | None:
+    """``m`` pull edits (see the module docstring): interior waypoints drawn by their detour."""
+    arm = w.problem.arm
+    prev, here, nxt = w.q[:-2], w.q[1:-1], w.q[2:]
+    to_a, to_b = joint_delta(arm, here, prev), joint_delta(arm, here, nxt)
+    direct = np.sqrt(((to_b - to_a) ** 2).sum(axis=1))
+    detour = np.maximum(w.seg[:-1] + w.seg[1:] - direct, 0.0)
+    if detour.sum() <= MIN_GAIN:
+        return None
+    k = rng.choice(len(detour), size=m, p=detour / detour.sum())
+    da, db = to_a[k], to_b[k]
+    u = db - da
+    t = np.clip(-(da * u).sum(axis=1) / np.maximum((u * u).sum(axis=1), MIN_GAIN), 0.0, 1.0)
+    straight = da + t[:, None] * u                                    # to the projection
+    frac = 2.0 ** -rng.uniform(0.0, PULL_OCTAVES, size=m)
+    step = frac[:, None] * straight
+    null = rng.random(m) < PULL_NULL_SHARE
+    if null.any():
+        c = here[k[null]]
+        down = da[null] / np.maximum(np.linalg.norm(da[null], axis=1), MIN_GAIN)[:, None] + \
+            db[null] / np.maximum(np.linalg.norm(db[null], axis=1), MIN_GAIN)[:, None]
+        move = _null_steps(arm, c, down)
+        scale = np.linalg.norm(straight[null], axis=1) / np.maximum(np.linalg.norm(move, axis=1), MIN_GAIN)
+        q1 = c + (frac[null] * scale)[:, None] * move
+        err = _pose(arm, c) - _pose(arm, q1)
+        q1 = q1 + np.einsum("mij,mj->mi", np.linalg.pinv(_pose_jacobian(arm, q1)), err)
+        step[null] = q1 - c
+    new = normalise(arm, here[k] + step)
+    return _Candidates(a=k, b=k + 1, new=new, start=np.arange(m + 1))
 
 
 def _chains(w: _WorkPath, cand: _Candidates) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -393,10 +452,15 @@ def _random_positions(w: _WorkPath, rng: np.random.Generator, m: int,
 
 def _random_round(w: _WorkPath, rng: np.random.Generator, options: ShortcutOptions) -> tuple[_WorkPath, int, int]:
     n_joints = w.problem.arm.n_joints
-    m_partial = round(options.batch * options.partial_share) if n_joints > 1 else 0
-    m_full = options.batch - m_partial
+    m_pull = round(options.batch * options.pull_share) if w.n >= 3 else 0
+    m_partial = round((options.batch - m_pull) * options.partial_share) if n_joints > 1 else 0
+    m_full = options.batch - m_pull - m_partial
     accepted = checked = 0
     batches = []
+    if m_pull:
+        pulls = _pull_candidates(w, rng, m_pull)
+        if pulls is not None:
+            batches.append(pulls)
     a, ta, b, tb = _random_positions(w, rng, m_full, options.vertex_share)
     if len(a):
         batches.append(_full_candidates(w, a, ta, b, tb))
