@@ -22,9 +22,11 @@ import logging
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 
+from planner.core.arm import Arm
 from planner.core.budget import Deadline
-from planner.core.metrics import distance
+from planner.core.metrics import Metric, distance
 from planner.core.problem import Problem
 from planner.inspection.legs import LegPlanner
 
@@ -41,6 +43,35 @@ FIRST_NODE_NEIGHBOURS = 40
 BRIDGE_NEIGHBOURS = 3
 
 
+class CspaceIndex:
+    """Nearest configurations in the ``cspace`` metric: a KD-tree on a torus (free joints wrap
+    with period 2 pi; a limited joint's period is more than twice its range, so it never wraps).
+
+    Parameters
+    ----------
+    arm
+        Supplies which joints are limited and their limits.
+    configs
+        The configurations ``(N, n)`` to search (radians; limited joints inside their limits).
+    """
+
+    def __init__(self, arm: Arm, configs: np.ndarray) -> None:
+        limited = arm.limited
+        span = np.where(limited, arm.upper - arm.lower, 0.0)
+        self._offset = np.where(limited, -np.where(limited, arm.lower, 0.0), np.pi)
+        self._box = np.where(limited, 2.0 * span + 1.0, 2.0 * np.pi)
+        self.tree = cKDTree(self._map(configs), boxsize=self._box)
+
+    def _map(self, qs: np.ndarray) -> np.ndarray:
+        return np.mod(np.atleast_2d(qs) + self._offset, self._box)
+
+    def query(self, qs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances and indices ``(M, k)`` of the ``k`` nearest configurations to each of ``qs``
+        ``(M, n)`` (nearest first; ``inf`` and ``N`` where there are fewer than ``k``)."""
+        d, idx = self.tree.query(self._map(qs), k=k)
+        return d.reshape(len(d), -1), idx.reshape(len(idx), -1)
+
+
 class RoadmapLegs:
     """A roadmap over the configurations asked about (see the module docstring).
 
@@ -52,6 +83,9 @@ class RoadmapLegs:
         The leg planner for legs between components (its ``costs`` are not used).
     neighbours
         Nearest nodes every new node is joined to.
+    blend
+        A leg's estimate is its straight-line length plus this fraction of the roadmap's detour
+        (shortest-path length minus straight-line length; ``1``: the shortest-path length).
 
     Attributes
     ----------
@@ -59,10 +93,14 @@ class RoadmapLegs:
         Direct motions checked, and found valid, when nodes were added.
     """
 
-    def __init__(self, problem: Problem, fallback: LegPlanner, neighbours: int = DEFAULT_NEIGHBOURS) -> None:
+    def __init__(self, problem: Problem, fallback: LegPlanner, neighbours: int = DEFAULT_NEIGHBOURS,
+                 blend: float = 1.0) -> None:
         if neighbours < 1:
             raise ValueError(f"neighbours must be >= 1, got {neighbours}")
         self.problem, self.fallback, self.neighbours = problem, fallback, neighbours
+        if not 0.0 <= blend <= 1.0:
+            raise ValueError(f"blend must be a fraction in [0, 1], got {blend}")
+        self.blend = blend
         self.nodes = np.zeros((0, problem.arm.n_joints))
         self._index: dict[bytes, int] = {}
         self._rows: list[np.ndarray] = []
@@ -108,18 +146,28 @@ class RoadmapLegs:
         self.nodes = np.vstack((self.nodes, new))
         if len(self.nodes) < 2:
             return
-        arm, metric = self.problem.arm, self.problem.cost_metric
-        d = distance(arm, new[:, None, :], self.nodes[None, :, :], metric)
         ids = first + np.arange(len(new))
-        d[np.arange(len(new)), ids] = np.inf
-        d[:, first:] = np.where(ids[None, :] < ids[:, None], d[:, first:], np.inf)  # new-new pairs once
         want = np.where(ids == 0, FIRST_NODE_NEIGHBOURS, self.neighbours)
-        k = min(int(want.max()), len(self.nodes) - 1)
-        near = np.argsort(d, axis=1, kind="stable")[:, :k]
-        keep = (np.arange(k)[None, :] < want[:, None]) & np.isfinite(np.take_along_axis(d, near, axis=1))
-        src, dst = np.repeat(ids, k)[keep.ravel()], near.ravel()[keep.ravel()]
+        src, dst = self._nearest_pairs(new, ids, want)
         self._try_edges(src, dst)
         self._bridge()
+
+    def _nearest_pairs(self, new: np.ndarray, ids: np.ndarray, want: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Node pairs ``(src, dst)`` joining every new node ``ids[k]`` to its ``want[k]`` nearest
+        other nodes (a KD-tree in the ``cspace`` metric, all pairs otherwise); each pair once."""
+        arm, metric = self.problem.arm, self.problem.cost_metric
+        k = min(int(want.max()) + 1, len(self.nodes))
+        if metric is Metric.CSPACE:
+            d, near = CspaceIndex(arm, self.nodes).query(new, k)
+        else:
+            full = distance(arm, new[:, None, :], self.nodes[None, :, :], metric)
+            near = np.argsort(full, axis=1, kind="stable")[:, :k]
+            d = np.take_along_axis(full, near, axis=1)
+        other = (near != ids[:, None]) & np.isfinite(d)
+        keep = other & (np.cumsum(other, axis=1) <= want[:, None])
+        src, dst = np.repeat(ids, k)[keep.ravel()], near.ravel()[keep.ravel()]
+        pairs = np.unique(np.stack((np.minimum(src, dst), np.maximum(src, dst)), axis=1), axis=0)
+        return pairs[:, 0], pairs[:, 1]
 
     def _try_edges(self, src: np.ndarray, dst: np.ndarray) -> None:
         """Check the direct motions ``src[k] -> dst[k]`` in one call; add the valid ones as edges."""
@@ -138,9 +186,12 @@ class RoadmapLegs:
             return
         outside, inside = np.flatnonzero(labels == labels[0]), np.flatnonzero(labels == largest)
         arm, metric = self.problem.arm, self.problem.cost_metric
-        d = distance(arm, self.nodes[outside][:, None, :], self.nodes[inside][None, :, :], metric)
         k = min(BRIDGE_NEIGHBOURS, len(inside))
-        near = np.argsort(d, axis=1, kind="stable")[:, :k]
+        if metric is Metric.CSPACE:
+            near = CspaceIndex(arm, self.nodes[inside]).query(self.nodes[outside], k)[1]
+        else:
+            d = distance(arm, self.nodes[outside][:, None, :], self.nodes[inside][None, :, :], metric)
+            near = np.argsort(d, axis=1, kind="stable")[:, :k]
         self._try_edges(np.repeat(outside, k), inside[near.ravel()])
 
     def graph(self) -> csr_matrix:
@@ -191,13 +242,32 @@ class RoadmapLegs:
                 pieces.append((bridge if u < v else bridge[::-1])[1:])
         return np.vstack(pieces)
 
+    def add_path(self, path: np.ndarray) -> None:
+        """Make a valid path's waypoints nodes and its motions edges (the caller vouches for them:
+        every motion certified), so shortest paths can follow it."""
+        ids = self.node_ids(path)
+        src, dst = ids[:-1], ids[1:]
+        graph = self.graph()
+        known = (np.asarray(graph[src, dst]).ravel() != 0) | (np.asarray(graph[dst, src]).ravel() != 0)
+        new = (src != dst) & ~known  # an edge twice would sum its weights
+        arm, metric = self.problem.arm, self.problem.cost_metric
+        self._edges(src[new], dst[new], distance(arm, self.nodes[src[new]], self.nodes[dst[new]], metric))
+
     # ------------------------------------------------------------------ the protocol
     def costs(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
-        """Shortest roadmap path lengths ``(k, m)`` (``inf`` between components)."""
+        """Leg estimates ``(k, m)``: the straight-line length plus ``blend`` times the roadmap's
+        detour (``blend = 1``: the shortest-path length); ``inf`` between components."""
         src, dst = self.node_ids(sources), self.node_ids(targets)
         if len(src) <= len(dst):
-            return np.stack([self._shortest(int(s))[0][dst] for s in src]) if len(src) else np.zeros((0, len(dst)))
-        return np.stack([self._shortest(int(t))[0][src] for t in dst], axis=1)
+            r = np.stack([self._shortest(int(s))[0][dst] for s in src]) if len(src) else np.zeros((0, len(dst)))
+        else:
+            r = np.stack([self._shortest(int(t))[0][src] for t in dst], axis=1)
+        if self.blend == 1.0:
+            return r
+        arm, metric = self.problem.arm, self.problem.cost_metric
+        finite = np.isfinite(r)
+        d = np.minimum(distance(arm, self.nodes[src][:, None, :], self.nodes[dst][None, :, :], metric), r)
+        return np.where(finite, d + self.blend * (np.where(finite, r, d) - d), r)
 
     def quick(self, sources: np.ndarray, targets: np.ndarray) -> list[np.ndarray | None]:
         """Roadmap paths where the two ends share a component, else ``None``."""

@@ -45,6 +45,19 @@ class ViewpointPool:
         self.banned = np.concatenate((self.banned, np.zeros(int(keep.sum()), dtype=bool)))
         return int(keep.sum())
 
+    def indices(self, qs: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """Pool indices ``(k,)`` of the configurations ``qs`` ``(k, n)`` seeing ``seen`` ``(k, P)``:
+        the candidate equal to it, else a new candidate when it sees something, else ``-1``."""
+        known = {c.tobytes(): i for i, c in enumerate(self.configs)}
+        out = np.full(len(qs), -1, dtype=int)
+        for k, q in enumerate(np.asarray(qs, dtype=float)):
+            key = q.tobytes()
+            if key not in known and seen[k].any():
+                self.add(q[None], seen[k : k + 1])
+                known[key] = len(self) - 1
+            out[k] = known.get(key, -1)
+        return out
+
     def allowed(self) -> np.ndarray:
         """Indices of the candidates routing may use (the start first)."""
         return np.flatnonzero(~self.banned)

@@ -48,10 +48,10 @@ from functools import cached_property
 import numpy as np
 
 from planner.core.budget import Deadline, resolve
-from planner.core.metrics import Metric, distance
+from planner.core.metrics import distance
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
-from planner.inspection.candidate_roadmap import RoadmapLegs
+from planner.inspection.candidate_roadmap import CspaceIndex, RoadmapLegs
 from planner.inspection.cover import ViewpointPool
 from planner.inspection.coverage import points_needed
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
@@ -172,6 +172,10 @@ class TourOptions:
         (:attr:`LegMode.ROADMAP`; the roadmap and the frontier samples join most components for
         free, so a long search mostly delays the next round: on the iris-like scene 300
         iterations kept the first second at about 65 % of the viewable points).
+    roadmap_blend
+        Where a roadmap leg's estimate lies between its straight-line length (``0``) and its
+        shortest-path length (``1``): shortcutting removes much of a roadmap path's detours, so
+        the shortest path over-prices a leg (fraction).
     searches_per_round
         Legs per round the leg planner may search for (RRT-Connect) when its cheap attempts fail
         (a viewpoint whose search fails is banned, one left without a search is skipped), and
@@ -185,6 +189,9 @@ class TourOptions:
         Shortcut each round's path (coverage-preserving).
     smooth_rounds
         Shortcut rounds per round's path, at most.
+    smooth_pull_share
+        Share of the shortcut candidates that are pull edits (:attr:`ShortcutOptions.pull_share`:
+        a waypoint moves toward the straight motion between its neighbours).
     smooth_time_s
         Time cap of one round's shortcutting (seconds); a safety net: the rounds decide, and a
         cancel stops it at once (it shares the run's deadline).
@@ -216,12 +223,14 @@ class TourOptions:
     leg_mode: LegMode = LegMode.AUTO
     roadmap_neighbours: int = 6
     roadmap_connect_iterations: int = 100
+    roadmap_blend: float = 0.5
     searches_per_round: int = 2
     connect_time_s: float = 10.0
     connect_iterations: int = 300
     leg_shortcut_rounds: int = 4
     smooth: bool = True
-    smooth_rounds: int = 20
+    smooth_rounds: int = 60
+    smooth_pull_share: float = 0.5
     smooth_time_s: float = 5.0
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
@@ -232,8 +241,8 @@ class TourOptions:
         if self.coverage is not None and not 0.0 < self.coverage <= 1.0:
             raise ValueError(f"coverage must be in (0, 1], got {self.coverage}")
         for name in ("improve_rounds", "first_samples", "random_samples", "start_samples", "local_samples",
-                     "frontier_samples", "first_frontier_batches", "frontier_batches",
-                     "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds"):
+                     "frontier_samples", "first_frontier_batches", "frontier_batches", "ik_per_round",
+                     "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
@@ -463,7 +472,7 @@ class _TourRun:
             o = self.options
             fallback = DirectOrConnect(self.problem, replace(o.legs, connect_iterations=o.roadmap_connect_iterations),
                                        self.rng)
-            self.legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours)
+            self.legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours, o.roadmap_blend)
         self.leg_mode = mode
         log.debug("legs: %s (%.3f of the first samples are candidates)", mode.value, rate)
 
@@ -493,8 +502,8 @@ class _TourRun:
             allowed = self.pool.allowed()
             reach = self.pool.configs[allowed[self._reachable(allowed)]]
             targets = self.sampler.uniform(o.frontier_samples)
-            gap = distance(self.arm, targets[:, None, :], reach[None, :, :], Metric.CSPACE)
-            self._add(self.space.steer(reach[gap.argmin(axis=1)], targets, o.frontier_sigma))
+            nearest = CspaceIndex(self.arm, reach).query(targets, 1)[1][:, 0]
+            self._add(self.space.steer(reach[nearest], targets, o.frontier_sigma))
 
     def _add_uniform(self, count: int) -> None:
         """``count`` uniform samples."""
@@ -554,14 +563,19 @@ class _TourRun:
         order = self._settled_route()
         path, visited, seen = self._connect_route(order)
         raw_cost = self.problem.path_cost(path)
-        improved = self._offer(path, seen, raw_cost)
-        if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and (improved or self.coverage_final(seen))
-                and not self.expired()):
-            smoothed = self._smooth(path)
-            if smoothed is not path:
-                improved |= self._offer(smoothed, self.vis.seen(smoothed).any(axis=0), raw_cost)
+        self._offer(path, seen, raw_cost)
+        # every better prefix was offered on the way: the round improved when the best path changed
+        improved = int(self.best.seen.sum()) > before_seen or self.problem.path_cost(self.best.path) < before_cost
         if improved or not self.route:
             self.route = visited
+        if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and not self.expired()
+                and ((improved and self.rounds > 1) or self.coverage_final(seen))):
+            smoothed = self._smooth(path)
+            if smoothed is not path:
+                views = self.vis.seen(smoothed)
+                if self._offer(smoothed, views.any(axis=0), raw_cost):
+                    improved = True
+                    self.route = self._adopt(smoothed, views)
         log.debug("round %d: %d viewpoints, %d candidates, best coverage %.3f cost %.3f", self.rounds,
                   len(visited) - 1, len(self.pool), float(self.best.seen.mean()),
                   self.problem.path_cost(self.best.path))
@@ -569,9 +583,12 @@ class _TourRun:
             self.problem.path_cost(self.best.path) < (1.0 - self.options.min_improvement) * before_cost)
 
     def _pool_costs(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Leg-cost estimates between pool candidates, true costs for the legs already planned."""
+        """Leg-cost estimates between pool candidates: the roadmap's (it holds every leg planned), or
+        the leg planner's with the true costs of the legs already planned."""
         configs = self.pool.configs
-        m = self.cache.override(self.legs.costs(configs[rows], configs[cols]), rows, cols)
+        m = self.legs.costs(configs[rows], configs[cols])
+        if not isinstance(self.legs, RoadmapLegs):  # a roadmap knows its legs (every one an edge)
+            m = self.cache.override(m, rows, cols)
         bad = ~np.isfinite(m)
         if bad.any():  # no known way: the straight line, penalised (the route may still need it)
             r, c = np.nonzero(bad)
@@ -731,10 +748,26 @@ class _TourRun:
             return path
         o = self.options
         new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=o.smooth_rounds,
-                                                                       max_time_s=o.smooth_time_s),
+                                                                       max_time_s=o.smooth_time_s,
+                                                                       pull_share=o.smooth_pull_share),
                                    self.rng, deadline=self.deadline)
         self.time_hit = self.time_hit or stats.budget_hit
         return new if self.problem.path_cost(new) < self.problem.path_cost(path) else path
+
+    def _adopt(self, path: np.ndarray, views: np.ndarray) -> list[int]:
+        """The route through the best path's own waypoints (pool indices, the start first; ``views``
+        ``(N, P)`` is what each sees), which join the pool; a roadmap also takes the path's motions
+        as edges, so the next routing starts from this path at its true cost. Without a roadmap,
+        the route it was made from."""
+        if not isinstance(self.legs, RoadmapLegs):
+            return self.route
+        self.legs.add_path(path)
+        ids = self.pool.indices(path, views)
+        route = [0]
+        for i in ids[1:]:
+            if i > 0 and i not in route:
+                route.append(int(i))
+        return route
 
     def _offer(self, path: np.ndarray, seen: np.ndarray, raw_cost: float | None = None) -> bool:
         """Make ``path`` (seeing ``seen``) the best path if it beats it; returns whether it did."""

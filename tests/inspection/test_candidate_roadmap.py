@@ -1,0 +1,113 @@
+"""The tour's candidate roadmap: KD-tree neighbours in cspace (wrapped and limited joints),
+blended leg estimates, paths adopted as edges; and the pool's index lookup."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.core.arm import Arm
+from planner.core.metrics import Metric, distance
+from planner.files.problem_file import load_problem
+from planner.inspection.candidate_roadmap import CspaceIndex, RoadmapLegs
+from planner.inspection.cover import ViewpointPool
+from planner.inspection.legs import DirectOrConnect, LegOptions
+from planner.motion.space import JointSpace
+
+ROOT = Path(__file__).resolve().parents[2]
+#: Nearest neighbours compared against brute force.
+K = 7
+
+
+@pytest.fixture(scope="module")
+def iris():
+    problem = load_problem(ROOT / "problems" / "iris_like.json")
+    qs = JointSpace(problem.arm).sampler(np.random.default_rng(5)).uniform(600)
+    return problem, qs[problem.validity.is_valid(qs)]
+
+
+@pytest.mark.parametrize("limits", [None, ((0.0, np.pi), None, None, (-1.0, 2.0))])
+def test_cspace_index_matches_brute_force(limits):
+    """The KD-tree's k nearest (distances and indices) are the brute-force ones in the cspace
+    metric, across the wrap of the free joints and without wrapping the limited ones."""
+    arm = Arm(links=(1.0, 1.0, 1.0, 1.0), base=(0.0, 0.0), joint_limits=limits)
+    sampler = JointSpace(arm).sampler(np.random.default_rng(0))
+    data, queries = sampler.uniform(800), sampler.uniform(60)
+    queries[:10, 1] = np.pi - 1e-3  # right at the wrap of a free joint
+    d, idx = CspaceIndex(arm, data).query(queries, K)
+    full = distance(arm, queries[:, None, :], data[None, :, :], Metric.CSPACE)
+    np.testing.assert_allclose(d, np.sort(full, axis=1)[:, :K], atol=1e-12)
+    np.testing.assert_allclose(np.take_along_axis(full, idx, axis=1), d, atol=1e-12)
+
+
+def test_roadmap_edges_join_nearest_neighbours(iris):
+    """Every node added to a cspace roadmap is checked against its nearest nodes (the first node
+    against more), each pair once."""
+    problem, qs = iris
+    legs = RoadmapLegs(problem, DirectOrConnect(problem, LegOptions(), np.random.default_rng(0)), neighbours=4)
+    legs.node_ids(qs[:200])
+    assert 0 < legs.edges_added <= legs.edges_checked
+    graph = legs.graph()
+    pairs = set(zip(*graph.nonzero()))
+    assert not any((j, i) in pairs for i, j in pairs)  # one direction per edge
+    assert legs.edges_checked <= 40 + 4 * 200 + 3 * 200  # first node, neighbours, bridges
+
+
+def test_blended_estimates_lie_between_straight_and_shortest(iris):
+    """``blend`` puts a leg's estimate between its straight-line length (0) and its shortest
+    roadmap path (1); legs between components stay ``inf``."""
+    problem, qs = iris
+    fallback = DirectOrConnect(problem, LegOptions(), np.random.default_rng(0))
+    full, half = RoadmapLegs(problem, fallback), RoadmapLegs(problem, fallback, blend=0.5)
+    r, b = full.costs(qs[:8], qs[:150]), half.costs(qs[:8], qs[:150])
+    straight = distance(problem.arm, qs[:8, None, :], qs[None, :150, :], problem.cost_metric)
+    finite = np.isfinite(r)
+    assert finite.sum() > 8 and (~np.isfinite(b) == ~finite).all()
+    np.testing.assert_allclose(b[finite], 0.5 * (straight[finite] + r[finite]))
+    assert (r[finite] >= straight[finite] - 1e-12).all()
+    with pytest.raises(ValueError, match="blend"):
+        RoadmapLegs(problem, fallback, blend=1.5)
+
+
+def test_an_added_path_becomes_the_shortest_way(iris):
+    """After ``add_path`` the roadmap prices a path's ends at the path's cost (here one long valid
+    motion the nearest-neighbour edges did not have) and answers with it; its edges already in
+    the roadmap keep their weight (a duplicate edge would count twice)."""
+    problem, qs = iris
+    legs = RoadmapLegs(problem, DirectOrConnect(problem, LegOptions(), np.random.default_rng(0)))
+    nodes = qs[:300]
+    legs.node_ids(nodes)
+    i, j = np.triu_indices(len(nodes), k=1)
+    straight = distance(problem.arm, nodes[i], nodes[j], problem.cost_metric)
+    before = legs.costs(nodes, nodes)[i, j]
+    far = np.flatnonzero(np.isfinite(before) & (before > straight + 1e-6))
+    ok = problem.motion.motions_valid(nodes[i[far]], nodes[j[far]])
+    assert ok.any()
+    k = far[int(np.argmax(ok))]
+    a, b = nodes[i[k]], nodes[j[k]]
+    legs.add_path(np.vstack((a, b)))
+    assert legs.costs(a[None], b[None])[0, 0] == pytest.approx(straight[k])
+    path = legs.quick(a[None], b[None])[0]
+    np.testing.assert_array_equal(path, np.vstack((a, b)))
+    edge = legs.quick(nodes[:1], nodes[1:2])[0]  # any existing roadmap path, adopted again
+    if edge is not None:
+        cost = problem.path_cost(edge)
+        legs.add_path(edge)
+        assert legs.costs(nodes[:1], nodes[1:2])[0, 0] == pytest.approx(cost)
+
+
+def test_pool_indices_find_or_add():
+    """Known configurations give their index, new ones that see something are added, new ones
+    that see nothing give -1 and are not added."""
+    start = np.zeros(3)
+    pool = ViewpointPool(start, np.array([True, False]))
+    pool.add(np.array([[1.0, 0.0, 0.0]]), np.array([[False, True]]))
+    qs = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    seen = np.array([[False, True], [True, True], [False, False], [True, False], [True, True]])
+    idx = pool.indices(qs, seen)
+    assert idx.tolist() == [1, 2, -1, 0, 2]
+    assert len(pool) == 3
+    np.testing.assert_array_equal(pool.configs[2], qs[1])
+    np.testing.assert_array_equal(pool.seen[2], seen[1])

@@ -1,0 +1,61 @@
+"""The tour keeps its best (shortcut) path between rounds: with a roadmap, the path's waypoints
+join the pool and its motions the roadmap, and the next route starts from that path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.core.budget import Deadline
+from planner.core.pathcheck import check_path
+from planner.files.problem_file import load_problem
+from planner.inspection.candidate_roadmap import RoadmapLegs
+from planner.inspection.tour import LegMode, TourOptions, _TourRun, plan_viewpoint_tour
+
+ROOT = Path(__file__).resolve().parents[2]
+#: Caps generous enough that only the counts bind.
+SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0}
+#: A few small rounds on iris_like.
+SMALL = {"max_iterations": 3, "first_samples": 300, "random_samples": 200, "frontier_batches": 1,
+         "ik_per_round": 4, **SLOW_OK}
+
+
+@pytest.fixture(scope="module")
+def iris():
+    return load_problem(ROOT / "problems" / "iris_like.json")
+
+
+def test_adopted_route_is_the_path_at_its_true_cost(iris):
+    """``_adopt`` returns the path's seeing waypoints as pool indices (start first, in path order),
+    and the roadmap then prices that route at no more than the path's cost."""
+    run = _TourRun(iris, TourOptions(**SMALL), np.random.default_rng(0), 0.0, Deadline.until(1e18), None)
+    run._pick_legs(1.0)
+    assert isinstance(run.legs, RoadmapLegs)
+    run._add_uniform(400)
+    step = np.array([-0.03, 0.02, 0.02, 0.02, 0.02])
+    path = run.start + np.arange(8)[:, None] * step[None, :]  # a short sweep away from the start
+    assert iris.motion.motions_valid(path[:-1], path[1:]).all()
+    views = iris.visibility.seen(path)
+    route = run._adopt(path, views)
+    assert route[0] == 0
+    seeing = [k for k in range(1, len(path)) if views[k].any()]
+    assert len(seeing) >= 5 and len(run.pool) > 1 + len(seeing)
+    np.testing.assert_array_equal(run.pool.configs[route[1:]], path[seeing])
+    order = np.asarray(route)
+    legs = run._pool_costs(order[:-1], order[1:])[np.arange(len(order) - 1), np.arange(len(order) - 1)]
+    assert legs.sum() <= iris.path_cost(path) + 1e-9
+
+
+def test_roadmap_runs_are_reproducible_and_valid(iris):
+    """Same seed, same path (counts decide); the path is valid and every round's improvement is
+    in the progress log."""
+    opts = TourOptions(leg_mode=LegMode.ROADMAP, **SMALL)
+    a = plan_viewpoint_tour(iris, opts, np.random.default_rng(4))
+    b = plan_viewpoint_tour(iris, opts, np.random.default_rng(4))
+    np.testing.assert_array_equal(a.path, b.path)
+    rep = check_path(iris, a.path)
+    assert rep.valid, rep.problems
+    assert a.extra["progress"][-1][2] == pytest.approx(rep.cost)
+    assert "budget_hit" not in a.extra
