@@ -3,11 +3,12 @@ independent checker, count budgets only (no timing)."""
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS
+from conftest import PROBLEMS, REPO
 
 from planner.app.registry import run_planner
 from planner.core.arm import Arm
@@ -178,6 +179,24 @@ def test_refined_certification_gives_the_checkers_verdict(cluttered_motion: Prob
     assert 0.2 < truth.mean() < 0.8  # both verdicts are common
     mine = np.concatenate([rm._certify_motions(a[i: i + 2], b[i: i + 2]) for i in range(0, len(a), 2)])
     assert np.array_equal(mine, truth)
+
+
+# ---------------------------------------------------------------------- maps
+@pytest.mark.parametrize("opening", range(4))
+def test_gated_pocket_leaves_a_gap_in_its_opening(monkeypatch: pytest.MonkeyPatch, opening: int) -> None:
+    monkeypatch.syspath_prepend(str(REPO / "scripts"))
+    mc = importlib.import_module("make_cluttered")
+    centre, gap = np.array([150.0, 150.0]), 8.0
+    world = World((0.0, 0.0, 300.0, 300.0), tuple(mc.pocket(centre, opening, gap)))
+    assert len(world.obstacles) == mc.GATED_WALLS and len(mc.pocket(centre, opening)) == mc.OPEN_WALLS
+    side = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])[opening]
+    across = side[::-1]
+    mouth = centre + side * (mc.POCKET_HALF + mc.POCKET_WALL / 2)  # in the middle of the opening's wall
+    inside = world.in_obstacle(np.array([centre, mouth + across * (0.45 * gap), mouth - across * (0.45 * gap)]))
+    stubs = world.in_obstacle(np.array([mouth + across * (0.55 * gap), mouth - across * (0.55 * gap)]))
+    assert not inside.any() and stubs.all()
+    with pytest.raises(ValueError):
+        mc.pocket(centre, opening, 2 * mc.POCKET_HALF)
 
 
 @pytest.mark.parametrize("bad", [{"samples": -1}, {"growth": 0.5}, {"neighbours": 0}, {"gaussian_std": 0.0},
