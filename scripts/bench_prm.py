@@ -157,18 +157,20 @@ def acceptance(report: dict[str, Any]) -> list[str]:
     for name, rows in report.get("cluttered", {}).items():
         prm, others = rows[0], rows[1:]
         speed = min(r["ratio_to_prm"] for r in others) if others else math.inf
+        cpu_speed = min(r["cpu_ratio_to_prm"] for r in others) if others else math.inf
         ok = (prm["median_s"] <= GOAL_MEDIAN_S and prm["max_s"] <= GOAL_MAX_S and speed >= GOAL_SPEEDUP
               and prm["solved"] == prm["runs"])
         lines.append(f"{'PASS' if ok else 'FAIL'} {name}: prm median {prm['median_s']:.3f} s, "
                      f"max {prm['max_s']:.3f} s, {prm['solved']}/{prm['runs']} solved, "
-                     f"x{speed:.1f} over the faster baseline")
+                     f"x{speed:.1f} over the faster baseline (CPU x{cpu_speed:.1f})")
     if "room" in report:
         prm, rrtc = report["room"][0], report["room"][1]
         lines.append(f"{'PASS' if prm['median_s'] <= rrtc['median_s'] else 'FAIL'} room: prm median "
-                     f"{prm['median_s']:.3f} s vs rrt-connect {rrtc['median_s']:.3f} s")
+                     f"{prm['median_s']:.3f} s vs rrt-connect {rrtc['median_s']:.3f} s (CPU {prm['cpu_median_s']:.3f} "
+                     f"vs {rrtc['cpu_median_s']:.3f} s)")
     for row in report.get("multi", []):
         lines.append(f"{'PASS' if row['median_ms'] <= GOAL_QUERY_MS else 'FAIL'} multi-query {row['roadmap']}: "
-                     f"median {row['median_ms']:.2f} ms")
+                     f"median {row['median_ms']:.2f} ms (CPU {row['cpu_median_ms']:.2f} ms)")
     return lines
 
 
