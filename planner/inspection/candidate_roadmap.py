@@ -2,16 +2,19 @@
 
 :class:`RoadmapLegs` implements :class:`planner.inspection.legs.LegPlanner`. Every configuration
 that reaches :meth:`RoadmapLegs.costs` or :meth:`RoadmapLegs.quick` and is not a node yet becomes
-one: it is joined to its ``neighbours`` nearest nodes (the problem's cost metric) by the direct
-motions that are valid — all new edges of a call checked in ONE certified motion check. A leg's
-cost is then its shortest-path length in the roadmap (``inf`` between components), and the leg
-itself is that shortest path, every motion already certified. Legs between components fall back
-to the wrapped leg planner (default :class:`~planner.inspection.legs.DirectOrConnect`); a path it
-finds becomes an edge, joining the two components.
+one: it is joined to its ``neighbours`` nearest nodes (the problem's cost metric; a KD-tree on
+the joint torus, :class:`CspaceIndex`, in ``cspace``) by the direct motions that are valid — all
+new edges of a call checked in ONE certified motion check. A leg's cost is then its shortest-path
+length in the roadmap (``inf`` between components), or with ``blend < 1`` an estimate between
+that and the straight-line length (shortcutting later removes much of a roadmap path's detour),
+and the leg itself is that shortest path, every motion already certified. Legs between
+components fall back to the wrapped leg planner (default
+:class:`~planner.inspection.legs.DirectOrConnect`); a path it finds becomes an edge, joining the
+two components. :meth:`RoadmapLegs.add_path` takes a whole valid path in (the tour's best path).
 
-For the viewpoint tour the nodes are its candidate viewpoints, so routing runs on true costs and
-a route is valid by construction. (A general PRM from :mod:`planner.motion` can take its place
-through the same protocol.)
+For the viewpoint tour the nodes are its candidate viewpoints, so routing runs on roadmap costs
+and a route is valid by construction. (A general PRM from :mod:`planner.motion` can take its
+place through the same protocol.)
 """
 
 from __future__ import annotations

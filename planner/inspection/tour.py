@@ -18,15 +18,18 @@ best path from its first round on:
 3. **Route.** Which candidates to visit and in which order, as one optimisation in the scene's
    cost metric (:mod:`planner.inspection.routing`, :class:`~planner.inspection.routing.RouteMethod`),
    warm-started from the best route so far, over the candidates the start can reach. Leg costs
-   come from the leg planner, replaced by the true cost of every leg already planned; the
-   route's new legs are tried cheaply in one batch and the route is re-planned while some of
+   come from the leg planner, replaced by the true cost of every leg already planned (the
+   roadmap's own estimates hold its legs: every planned leg is one of its edges); the route's
+   new legs are tried cheaply in one batch and the route is re-planned while some of
    them fail (lazily, those legs priced :data:`LAZY_PENALTY` times their estimate).
 4. **Connect.** The path is built leg by leg and every prefix that beats the best path becomes
    the best path, so a cancelled run returns what it had. A viewpoint that cannot be reached is
    skipped (banned when a search for it failed).
-5. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`) of every
-   improving path, on the run's deadline (a cancel stops it at once); kept when it lowers the cost
-   in the scene's metric.
+5. **Shortcut.** Coverage-preserving shortcutting (:mod:`planner.post.shortcut`, with pull
+   edits) of every improving path after the first round's, on the run's deadline (a cancel stops
+   it at once); kept when it lowers the cost in the scene's metric. With the roadmap, the best
+   path is *adopted*: its waypoints join the pool and its motions the roadmap, and the next
+   route starts from it, so later rounds improve on the shortcut path rather than re-derive it.
 6. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
    ``improve_rounds`` rounds in a row without a better path; every improvement goes into
    ``extra["progress"]``.
@@ -187,8 +190,10 @@ class TourOptions:
         Random shortcut rounds on every RRT-Connect leg.
     smooth
         Shortcut each round's path (coverage-preserving).
-    smooth_rounds
-        Shortcut rounds per round's path, at most.
+    smooth_rounds, roadmap_smooth_rounds
+        Shortcut rounds per round's path, at most, with direct legs and with the roadmap (its
+        legs are roadmap paths with more to take out; on the iris-like scene 60 rounds gave a
+        final cost about 7 % lower than 20 at 10 s).
     smooth_pull_share
         Share of the shortcut candidates that are pull edits (:attr:`ShortcutOptions.pull_share`:
         a waypoint moves toward the straight motion between its neighbours).
@@ -229,7 +234,8 @@ class TourOptions:
     connect_iterations: int = 300
     leg_shortcut_rounds: int = 4
     smooth: bool = True
-    smooth_rounds: int = 60
+    smooth_rounds: int = 20
+    roadmap_smooth_rounds: int = 60
     smooth_pull_share: float = 0.5
     smooth_time_s: float = 5.0
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
@@ -242,7 +248,8 @@ class TourOptions:
             raise ValueError(f"coverage must be in (0, 1], got {self.coverage}")
         for name in ("improve_rounds", "first_samples", "random_samples", "start_samples", "local_samples",
                      "frontier_samples", "first_frontier_batches", "frontier_batches", "ik_per_round",
-                     "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds"):
+                     "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds",
+                     "roadmap_smooth_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
@@ -747,8 +754,8 @@ class _TourRun:
         if len(path) <= DIRECT_WAYPOINTS or self.expired():
             return path
         o = self.options
-        new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=o.smooth_rounds,
-                                                                       max_time_s=o.smooth_time_s,
+        rounds = o.roadmap_smooth_rounds if self.leg_mode is LegMode.ROADMAP else o.smooth_rounds
+        new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=rounds, max_time_s=o.smooth_time_s,
                                                                        pull_share=o.smooth_pull_share),
                                    self.rng, deadline=self.deadline)
         self.time_hit = self.time_hit or stats.budget_hit
