@@ -325,10 +325,17 @@ MotionTest = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class MotionTests:
-    """The two motion tests of :class:`AttachedSearch` (``screen`` necessary, ``certify`` decides)."""
+    """The motion tests of :class:`AttachedSearch` (``screen`` necessary, ``certify`` decides).
 
-    screen: MotionTest
+    With ``coarse``, the screen is called as ``screen(a, b, coarse=mask)``: the motions of
+    ``mask`` (the unknown roadmap edges next to a candidate path, not on it) get only a few of
+    their states checked — enough to drop most invalid ones for a fraction of the states — and
+    stay unknown when they pass.
+    """
+
+    screen: Callable[..., np.ndarray]
     certify: MotionTest
+    coarse: bool = False
 
 
 @dataclass
@@ -374,6 +381,7 @@ class AttachedSearch:
         self.base, self.states, self.temp, self.tests, self.stats = base, states, temp, tests, stats
         self.n, self.n_goals = base.n_nodes, n_goals
         self.sources = np.concatenate((np.arange(self.n, self.n + n_goals), np.asarray(goal_nodes, dtype=np.int64)))
+        self._coarse_done = np.zeros(len(base.pairs), dtype=bool)
 
     def run(self, max_searches: int, deadline: Deadline, screen_around: bool = True) -> np.ndarray | None:
         """The certified node path (query numbering, start first), or ``None`` when no path is
@@ -449,13 +457,20 @@ class AttachedSearch:
         r_edges, first = np.unique(r_edges, return_index=True)
         r_fwd = r_fwd[first]
         r_pick, t_pick = base.status[r_edges] == UNKNOWN, t.status[t_ids] == UNKNOWN
-        r_edges, r_fwd, t_ids = r_edges[r_pick], r_fwd[r_pick], t_ids[t_pick]
+        coarse = np.zeros(len(r_edges), dtype=bool)
+        if self.tests.coarse:  # next to the path: a few states, once per search
+            coarse = ~np.isin(r_edges, edges)
+            r_pick &= ~(coarse & self._coarse_done[r_edges])
+        r_edges, r_fwd, coarse, t_ids = r_edges[r_pick], r_fwd[r_pick], coarse[r_pick], t_ids[t_pick]
         if len(r_edges) + len(t_ids):
-            ok = self.tests.screen(*self._ends(r_edges, r_fwd, t_ids))
+            a, b = self._ends(r_edges, r_fwd, t_ids)
+            mask = np.concatenate((coarse, np.zeros(len(t_ids), dtype=bool)))
+            ok = self.tests.screen(a, b, coarse=mask) if self.tests.coarse else self.tests.screen(a, b)
             self.stats.edges_screened += len(ok)
             self.stats.edges_invalid += int((~ok).sum())
             r_ok, t_ok = ok[: len(r_edges)], ok[len(r_edges):]
-            base.status[r_edges[r_ok]] = SCREENED
+            base.status[r_edges[r_ok & ~coarse]] = SCREENED
+            self._coarse_done[r_edges[coarse]] = True
             base.invalidate(r_edges[~r_ok])
             t.status[t_ids] = np.where(t_ok, SCREENED, INVALID)
         return not ((base.status[edges] == INVALID).any() or (t.status[temp_ids] == INVALID).any())

@@ -98,6 +98,9 @@ class PrmOptions:
     certify_refine
         Small certification batches are sampled up to this many times finer than the motion
         checker's resolution (fewer bisection rounds, the same guarantee; ``1``: never).
+    coarse_points
+        Screen states of the unknown edges next to a candidate path (``0``: all; see
+        :class:`~planner.motion.roadmap.RoadmapOptions`).
     metric
         Planning metric of the neighbours and edge weights; ``None``: the problem's cost metric.
     goal_mode
@@ -124,6 +127,7 @@ class PrmOptions:
     screen_around: bool = True
     eager_points: int = 1
     certify_refine: float = 4.0
+    coarse_points: int = 4
     metric: Metric | None = None
     goal_mode: GoalMode = GoalMode.POSITION
     ik_solutions: int = 12
@@ -146,7 +150,7 @@ class PrmOptions:
                               neighbours=self.neighbours, max_draws=self.max_draws,
                               max_searches=self.max_searches, screen_resolution=self.screen_resolution,
                               screen_around=self.screen_around, eager_points=self.eager_points,
-                              certify_refine=self.certify_refine, metric=metric)
+                              certify_refine=self.certify_refine, coarse_points=self.coarse_points, metric=metric)
 
 
 def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,

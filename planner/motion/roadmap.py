@@ -127,6 +127,9 @@ class RoadmapOptions:
         A query certifies a small batch of motions starting up to this many times finer in the
         motion checker's own bisection (``>= 1``; ``< 2``: never; the same verdict, fewer rounds;
         see :meth:`Roadmap._certify_motions`).
+    coarse_points
+        With ``screen_around``, the unknown edges next to a candidate path (not on it) get at
+        most this many of their screen states (``0``: all of them, and they count as screened).
     metric
         The planning metric (neighbours and edge weights).
     """
@@ -145,6 +148,7 @@ class RoadmapOptions:
     screen_around: bool = True
     eager_points: int = 1
     certify_refine: float = 4.0
+    coarse_points: int = 4
     metric: Metric = Metric.JOINTS
 
     def __post_init__(self) -> None:
@@ -415,10 +419,11 @@ class Roadmap:
                                                                      max_subdivisions=mo.max_subdivisions - levels))
         return np.logical_and.reduceat(checker.motions_valid(lo, hi), first)
 
-    def _screen_motions(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def _screen_motions(self, a: np.ndarray, b: np.ndarray, coarse: np.ndarray | None = None) -> np.ndarray:
         """The screen of motions ``a -> b`` ``(M, n)`` each: folding, then the states every
         ``screen_resolution`` of the displacement bound (midpoints first unless every edge's
-        midpoint was checked when it was made), one validity call per stage: ``(M,)``."""
+        midpoint was checked when it was made), one validity call per stage: ``(M,)``. Motions
+        of the mask ``coarse`` get at most ``options.coarse_points`` evenly spaced states."""
         motion, validity, space = self.problem.motion, self.problem.validity, self.space
         resolution = self.options.screen_resolution or self.problem.motion_options.resolution
         ok = ~folds(self.problem.arm, a, b)
@@ -427,6 +432,8 @@ class Roadmap:
             ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
         live = np.flatnonzero(ok)
         m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
+        if coarse is not None:
+            m = np.where(coarse[live], np.minimum(m, self.options.coarse_points), m)
         owner = np.repeat(live, m)
         if len(owner):
             first = np.concatenate(([0], np.cumsum(m)[:-1]))
@@ -466,7 +473,8 @@ class Roadmap:
         states = np.vstack((self.nodes, np.asarray(start, dtype=float)[None], goals))
         targets = np.flatnonzero(goal_test(self.nodes)) if goal_test is not None and n else np.zeros(0, np.int64)
         stats = LazyStats()
-        tests = MotionTests(screen=self._screen_motions, certify=self._certify_motions)
+        tests = MotionTests(screen=self._screen_motions, certify=self._certify_motions,
+                            coarse=self.options.coarse_points > 0)
         search = AttachedSearch(self._base(), states, self._attachment(states[n:]), len(goals), targets, tests, stats)
         nodes = search.run(self.options.max_searches, deadline, self.options.screen_around)
         self._count(stats)

@@ -330,6 +330,28 @@ def test_attached_search_certifies_only_candidate_paths_in_path_order() -> None:
     assert search.base.status[2] == VALID_FORWARD  # 0 -> 2, the stored direction
 
 
+def test_attached_search_screens_the_edges_next_to_a_path_coarsely() -> None:
+    """With a coarse screen, the path's own unknown edges get the full screen (and count as
+    screened), the unknown edges next to it a coarse one (and stay unknown when they pass)."""
+    graph, _ = _line_graph()
+    temp = Attachment(tail=np.array([4, 3]), head=np.array([0, 5]), weight=np.array([1.0, 1.0]),
+                      status=np.zeros(2, dtype=np.int8))
+    masks: list[tuple[set, set]] = []
+
+    def screen(a: np.ndarray, b: np.ndarray, coarse: np.ndarray) -> np.ndarray:
+        moves = [(int(x), int(y)) for x, y in zip(a[:, 0], b[:, 0])]
+        masks.append(({m for m, c in zip(moves, coarse) if not c}, {m for m, c in zip(moves, coarse) if c}))
+        return np.ones(len(a), dtype=bool)
+
+    search = AttachedSearch(graph, np.arange(6, dtype=float)[:, None], temp, 1, np.zeros(0, dtype=np.int64),
+                            MotionTests(screen, lambda a, b: np.ones(len(a), dtype=bool), coarse=True), LazyStats())
+    assert search.run(10, Deadline()).tolist() == [4, 0, 1, 3, 5]
+    full, coarse = masks[0]
+    assert full == {(4, 0), (0, 1), (1, 3), (3, 5)}  # in the path's direction
+    assert {tuple(sorted(m)) for m in coarse} == {(0, 2), (2, 3)}
+    assert graph.status[2] == UNKNOWN and graph.status[3] == UNKNOWN  # passed the coarse screen only
+
+
 def test_attached_search_sees_statuses_changed_elsewhere() -> None:
     """An edge marked invalid in the shared status array is out of the search after a resync."""
     search, calls, _ = _attached()
