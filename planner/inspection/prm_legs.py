@@ -49,7 +49,16 @@ from scipy.sparse.csgraph import dijkstra
 from planner.core.budget import Deadline
 from planner.core.metrics import distance
 from planner.core.problem import Problem
-from planner.motion.lazy_graph import INVALID, UNKNOWN, EdgeTests, Layout, LazyGraph, LazyStats, lazy_shortest
+from planner.motion.lazy_graph import (
+    INVALID,
+    UNKNOWN,
+    VALID_FORWARD,
+    EdgeTests,
+    Layout,
+    LazyGraph,
+    LazyStats,
+    lazy_shortest,
+)
 from planner.motion.roadmap import MIN_WEIGHT, Roadmap, RoadmapOptions, folds
 from planner.post.shortcut import ShortcutOptions, shortcut_path
 
@@ -116,8 +125,8 @@ class PrmLegOptions:
         invalid from the start, so the estimates do not run through walls (``0``: fully lazy).
     hubs
         Every attached configuration is a node of the searched graph, so paths (and estimates)
-        may pass through the tour's other configurations by their attach edges (``False``: only
-        the two ends of a leg are).
+        may pass through the tour's other configurations by their attach edges and by the direct
+        motions found valid between them (``False``: only the two ends of a leg are).
     """
 
     roadmap: RoadmapOptions | None = None
@@ -188,6 +197,11 @@ class PrmLegs:
         self._direct: dict[int, dict[int, bool]] = {}
         #: Legs joined: configuration id -> {other id: the cost of the leg returned}.
         self._known: dict[int, dict[int, float]] = {}
+        # links: direct motions between configurations known valid (hub edges), by id pair
+        self._lk_pairs = np.zeros((0, 2), dtype=np.int64)
+        self._lk_w = np.zeros(0)
+        self._lk_status = np.zeros(0, dtype=np.int8)
+        self._lk_keys: set[tuple[int, int]] = set()
         self._rows: dict[int, np.ndarray] = {}
         self._matrix: sp.csr_matrix | None = None
         self._layout: tuple[np.ndarray, Layout] | None = None
@@ -291,15 +305,46 @@ class PrmLegs:
         owner = flat // self.options.attach
         return np.stack((self._att_idx.ravel()[flat], n + owner), axis=1), flat
 
+    def _hub_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The edges on ``N + M`` nodes beyond the roadmap's: every attach edge, then every link;
+        their weights, their statuses, and the attach edges' flat positions."""
+        att, flat = self._attach_edges()
+        pairs = np.vstack((att, self._lk_pairs + len(self.roadmap)))
+        weight = np.concatenate((np.maximum(self._att_w.ravel()[flat], MIN_WEIGHT), self._lk_w))
+        return pairs, weight, np.concatenate((self._att_status.ravel()[flat], self._lk_status)), flat
+
+    def _add_links(self, ia: np.ndarray, ib: np.ndarray, weight: np.ndarray) -> None:
+        """Direct motions ``ia[k] -> ib[k]`` known valid become hub edges (certified that way)."""
+        new = []
+        for k, (i, j) in enumerate(zip(ia.tolist(), ib.tolist())):
+            key = (min(i, j), max(i, j))
+            if i != j and key not in self._lk_keys:
+                self._lk_keys.add(key)
+                new.append(k)
+        if new and self.options.hubs:
+            self._lk_pairs = np.vstack((self._lk_pairs, np.stack((ia[new], ib[new]), axis=1)))
+            self._lk_w = np.concatenate((self._lk_w, np.maximum(weight[new], MIN_WEIGHT)))
+            self._lk_status = np.concatenate((self._lk_status, np.full(len(new), VALID_FORWARD, dtype=np.int8)))
+            self._changed()
+
+    def add_path(self, path: np.ndarray) -> None:
+        """Take the motions of a valid path (e.g. the tour's best path, certified) in as known
+        legs: its waypoints become configurations, its motions links and known leg costs."""
+        path = np.atleast_2d(np.asarray(path, dtype=float))
+        ids = self.ids(path)
+        keep = ids[:-1] != ids[1:]
+        line = distance(self.problem.arm, path[:-1][keep], path[1:][keep], self.problem.cost_metric)
+        self._note_direct(ids[:-1][keep], ids[1:][keep], np.ones(int(keep.sum()), dtype=bool), np.atleast_1d(line))
+
     def _hub_matrix(self) -> sp.csr_matrix:
-        """The roadmap's edges and every attach edge not known to be invalid, both directions, on
-        ``N + M`` nodes (cached)."""
+        """The roadmap's edges, every attach edge and every link not known to be invalid, both
+        directions, on ``N + M`` nodes (cached)."""
         if self._matrix is None:
             rm = self.roadmap
-            att, flat = self._attach_edges()
-            pairs = np.vstack((rm.pairs, att))
-            w = np.concatenate((rm.weight, np.maximum(self._att_w.ravel()[flat], MIN_WEIGHT)))
-            keep = np.concatenate((rm.status, self._att_status.ravel()[flat])) != INVALID
+            extra, extra_w, extra_status, _ = self._hub_edges()
+            pairs = np.vstack((rm.pairs, extra))
+            w = np.concatenate((rm.weight, extra_w))
+            keep = np.concatenate((rm.status, extra_status)) != INVALID
             p, w = pairs[keep], w[keep]
             size = len(rm) + len(self._configs)
             self._matrix = sp.csr_matrix((np.concatenate((w, w)), (np.concatenate((p[:, 0], p[:, 1])),
@@ -383,6 +428,7 @@ class PrmLegs:
             self._direct.setdefault(j, {})[i] = v
             if v:
                 self._note_leg(i, j, c)
+        self._add_links(ia[ok], ib[ok], cost[ok])
 
     def _note_leg(self, i: int, j: int, cost: float) -> None:
         self._known.setdefault(i, {})[j] = cost
@@ -477,17 +523,17 @@ class PrmLegs:
         """:meth:`_search` on the roadmap with every configuration as a node."""
         rm = self.roadmap
         n, e = len(rm), len(rm.pairs)
-        att, flat = self._attach_edges()
-        status = np.concatenate((rm.status, self._att_status.ravel()[flat]))
-        weight = np.concatenate((rm.weight, np.maximum(self._att_w.ravel()[flat], MIN_WEIGHT)))
-        graph = LazyGraph(n + len(self._configs), np.vstack((rm.pairs, att)), weight, status,
-                          self._roadmap_layout().extended(n + len(self._configs), e, att))
+        extra, extra_w, extra_status, flat = self._hub_edges()
+        status = np.concatenate((rm.status, extra_status))
+        graph = LazyGraph(n + len(self._configs), np.vstack((rm.pairs, extra)), np.concatenate((rm.weight, extra_w)),
+                          status, self._roadmap_layout().extended(n + len(self._configs), e, extra))
         states = np.vstack((rm.nodes, self._configs))
         stats = LazyStats()
         nodes = lazy_shortest(graph, n + i, np.array([n + j]), self._tests(graph, states), max_searches, deadline,
                               stats, rm.options.screen_around)
         rm.status = graph.status[:e].copy()
-        self._att_status.flat[flat] = graph.status[e:]
+        self._att_status.flat[flat] = graph.status[e: e + len(flat)]
+        self._lk_status = graph.status[e + len(flat):].copy()
         self._count(stats)
         self._changed()
         return None if nodes is None else states[nodes].copy()

@@ -160,6 +160,23 @@ def test_a_sparse_roadmap_grows_for_a_leg(cluttered):
     assert path is not None and _joins(problem, path, qs[k], qs[40 + k])
 
 
+def test_an_added_path_prices_its_motions_and_carries_routes(cluttered):
+    problem, qs = cluttered
+    donor = _legs(problem, seed=3)
+    k = int(np.flatnonzero(~problem.motion.motions_valid(qs[:40], qs[40:80]))[0])
+    path = donor.connect(qs[k], qs[40 + k], Deadline())
+    assert path is not None and len(path) > 2
+    legs = _legs(problem, seed=4)
+    before = legs.costs(path[:1], path[-1:])[0, 0]
+    legs.add_path(path)
+    steps = distance(problem.arm, path[:-1], path[1:], problem.cost_metric)
+    np.testing.assert_allclose(legs.costs(path[:-1], path[1:]).diagonal(), steps)
+    through = legs.costs(path[:1], path[-1:])[0, 0]
+    assert through <= problem.path_cost(path) * (1 + 1e-9)
+    assert through <= before
+    assert legs.quick(path[:1], path[1:2])[0].shape == (2, problem.arm.n_joints)
+
+
 def test_prebuilt_roadmap_is_shared(cluttered):
     problem, qs = cluttered
     roadmap = Roadmap.build(problem, SMALL, np.random.default_rng(2))
