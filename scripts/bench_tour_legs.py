@@ -14,7 +14,11 @@ Two parts; every path is re-checked with :func:`planner.core.pathcheck.check_pat
     * ``prm-file``: :class:`PrmLegs` on a roadmap loaded from an ``.npz`` built once per problem
       (another seed), as ``--roadmap`` would give it (the load is timed);
     * ``prm-line``: :class:`PrmLegs` legs with straight-line cost estimates
-      (:attr:`Estimate.LINE`), to measure what the roadmap's estimates bring.
+      (:attr:`Estimate.LINE`), to measure what the roadmap's estimates bring;
+    * ``prm-adopt``: ``prm`` with the tour adopting its best path into the legs
+      (:meth:`PrmLegs.add_path`), as it does for the candidate roadmap: the proposed wiring,
+      emulated by letting the tour's ``isinstance(legs, RoadmapLegs)`` test accept
+      :class:`PrmLegs` for the run (drop the emulation once ``tour.py`` does it).
 
     Per run: time to full coverage (the first ``extra["progress"]`` entry at coverage 1.0, plus
     the set-up before the tour's clock started), the whole run's wall time, the checker's coverage
@@ -40,13 +44,15 @@ import logging
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from benchlib import median_time
 
+import planner.inspection.tour as tour_module
 from planner.core.metrics import distance
 from planner.core.pathcheck import check_path
 from planner.core.problem import Problem
@@ -61,7 +67,7 @@ log = logging.getLogger("bench_tour_legs")
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_PROBLEMS = (REPO / "problems" / "cluttered_inspection.json", REPO / "problems" / "room_inspection.json")
-LEG_PLANNERS = ("direct", "roadmap", "prm", "prm-file", "prm-line")
+LEG_PLANNERS = ("direct", "roadmap", "prm", "prm-adopt", "prm-file", "prm-line")
 #: Seed of the roadmap file of ``prm-file`` (not one of the runs' seeds).
 FILE_SEED = 10_000
 #: The ``costs`` part: uniform samples for the candidate pool, sources, repeats.
@@ -90,18 +96,34 @@ def factories(base: TourOptions) -> dict[str, Factory]:
         "direct": lambda p, rng, f: (None, replace(base, leg_mode=LegMode.DIRECT)),
         "roadmap": lambda p, rng, f: (None, replace(base, leg_mode=LegMode.ROADMAP)),
         "prm": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(), rng), base),
+        "prm-adopt": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(), rng), base),
         "prm-file": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(), rng, roadmap=load_roadmap(f, p)), base),
         "prm-line": lambda p, rng, f: (PrmLegs(p, PrmLegOptions(estimate=Estimate.LINE), rng), base),
     }
 
 
-def one_run(problem: Problem, make: Factory, seed: int, roadmap_file: Path | None) -> Run:
+@contextmanager
+def adopting(on: bool) -> Iterator[None]:
+    """While active (``on``), the tour adopts its best path into :class:`PrmLegs` too."""
+    if not on:
+        yield
+        return
+    saved = tour_module.RoadmapLegs
+    tour_module.RoadmapLegs = (saved, PrmLegs)
+    try:
+        yield
+    finally:
+        tour_module.RoadmapLegs = saved
+
+
+def one_run(problem: Problem, make: Factory, seed: int, roadmap_file: Path | None, adopt: bool = False) -> Run:
     """The tour with one leg planner on one seed."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     legs, options = make(problem, rng, roadmap_file)
     t_tour = time.perf_counter()
-    res = plan_viewpoint_tour(problem, options, rng, legs=legs)
+    with adopting(adopt):
+        res = plan_viewpoint_tour(problem, options, rng, legs=legs)
     total = time.perf_counter() - t0
     rep = check_path(problem, res.path)
     full = next((e[0] for e in res.extra["progress"] if e[1] >= 1.0), None)
@@ -148,7 +170,7 @@ def tours_part(problems: list[Path], seeds: int, options: TourOptions, names: li
             runs: dict[str, list[Run]] = {n: [] for n in names}
             for seed in range(seeds):
                 for name in names:
-                    run = one_run(problem, makers[name], seed, roadmap_file)
+                    run = one_run(problem, makers[name], seed, roadmap_file, adopt=name == "prm-adopt")
                     runs[name].append(run)
                     log.debug("%s seed %d %s: %s", problem.name, seed, name, run)
                 log.info("%s seed %d: %s", problem.name, seed, "  ".join(
