@@ -44,6 +44,7 @@ from planner.files.errors import InputError
 from planner.motion.lazy_graph import (
     CERTIFIED,
     INVALID,
+    SCREENED,
     STATUSES,
     UNKNOWN,
     VALID,
@@ -76,6 +77,9 @@ KEY_SHIFT = 32
 #: in the checker's bisection, up to ``RoadmapOptions.certify_refine`` times finer (see
 #: :meth:`Roadmap._certify_motions`).
 SMALL_CERTIFY_STATES = 128
+#: A query of at most this many configurations (the start and one goal: a leg) screens its
+#: temporary edges whole when it attaches them, in one call; larger ones check their midpoints.
+FULL_SCREEN_CONFIGS = 2
 #: Parts of a roadmap's signature, each hashed separately so a refusal names what changed.
 SIGNATURE_PARTS = ("arm", "world", "metric", "motion")
 #: Arrays every roadmap file holds, with their dtype kinds.
@@ -507,9 +511,13 @@ class Roadmap:
         weight = np.concatenate((d.ravel(), mk.true_distance(qa, mk.keys(qa), qb, mk.keys(qb)).ravel()))
         keep = np.isfinite(weight)
         tail, head, weight = tail[keep], head[keep], np.maximum(weight[keep], MIN_WEIGHT)
-        status = np.full(len(tail), UNKNOWN, dtype=np.int8)
         states = np.vstack((self.nodes, configs))
-        status[self._eager_invalid(states[tail], states[head])] = INVALID
+        if m <= FULL_SCREEN_CONFIGS:  # few edges: the whole screen now, in the one call
+            ok = self._screen_motions(states[tail], states[head])
+            status = np.where(ok, SCREENED, INVALID).astype(np.int8)
+        else:
+            status = np.full(len(tail), UNKNOWN, dtype=np.int8)
+            status[self._eager_invalid(states[tail], states[head])] = INVALID
         return Attachment(tail=tail, head=head, weight=weight, status=status)
 
     def _count(self, stats: LazyStats) -> None:
