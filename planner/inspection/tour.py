@@ -575,9 +575,10 @@ class _TourRun:
         improved = int(self.best.seen.sum()) > before_seen or self.problem.path_cost(self.best.path) < before_cost
         if improved or not self.route:
             self.route = visited
+        final = self.coverage_final(seen)
         if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and not self.expired()
-                and ((improved and self.rounds > 1) or self.coverage_final(seen))):
-            smoothed = self._smooth(path)
+                and ((improved and self.rounds > 1) or final)):
+            smoothed = self._smooth(path, final)
             if smoothed is not path:
                 views = self.vis.seen(smoothed)
                 if self._offer(smoothed, views.any(axis=0), raw_cost):
@@ -748,13 +749,14 @@ class _TourRun:
             self.cache.put(i, j, seg, self.problem.path_cost(seg))
         return seg
 
-    def _smooth(self, path: np.ndarray) -> np.ndarray:
-        """Shortcut ``path`` (at most ``smooth_rounds`` rounds, within the deadline); the result is
-        kept when it lowers the cost in the problem's metric."""
+    def _smooth(self, path: np.ndarray, final: bool) -> np.ndarray:
+        """Shortcut ``path`` (at most ``smooth_rounds`` rounds, ``roadmap_smooth_rounds`` with the
+        roadmap once the coverage is ``final``, within the deadline); the result is kept when it
+        lowers the cost in the problem's metric."""
         if len(path) <= DIRECT_WAYPOINTS or self.expired():
             return path
         o = self.options
-        rounds = o.roadmap_smooth_rounds if self.leg_mode is LegMode.ROADMAP else o.smooth_rounds
+        rounds = o.roadmap_smooth_rounds if final and self.leg_mode is LegMode.ROADMAP else o.smooth_rounds
         new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=rounds, max_time_s=o.smooth_time_s,
                                                                        pull_share=o.smooth_pull_share),
                                    self.rng, deadline=self.deadline)
