@@ -765,12 +765,13 @@ class _TourRun:
 
     def _adopt(self, path: np.ndarray, views: np.ndarray) -> list[int]:
         """The route through the best path's own waypoints (pool indices, the start first; ``views``
-        ``(N, P)`` is what each sees), which join the pool; a roadmap also takes the path's motions
-        as edges, so the next routing starts from this path at its true cost. Without a roadmap,
-        the route it was made from."""
-        if not isinstance(self.legs, RoadmapLegs):
+        ``(N, P)`` is what each sees), which join the pool; a leg planner with an ``add_path``
+        method (a roadmap) also takes the path's motions as edges, so the next routing starts from
+        this path at its true cost. Without one, the route the path was made from."""
+        add_path = getattr(self.legs, "add_path", None)
+        if add_path is None:
             return self.route
-        self.legs.add_path(path)
+        add_path(path)
         ids = self.pool.indices(path, views)
         route = [0]
         for i in ids[1:]:
