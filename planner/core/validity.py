@@ -21,7 +21,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from planner.core.arm import Arm, wrap_angle
-from planner.core.geometry import segment_segment_dist, segments_intersect
 from planner.core.world import World
 
 #: Two adjacent links fold onto each other when their relative angle is within this of +-pi
@@ -141,7 +140,7 @@ class ArmValidity:
             ok &= ~(np.abs(np.abs(wrap_angle(q[:, 1:])) - math.pi) <= FOLD_TOLERANCE).any(axis=1)
         idx = np.nonzero(ok)[0]
         if len(idx) and len(self._pair_i):
-            hit = segments_intersect(*self._link_pairs(pts[idx])).any(axis=0)
+            hit = _hits(*self._link_pairs(pts[idx])).any(axis=0)
             ok[idx[hit]] = False
             idx = idx[~hit]
         if len(idx) and self.world.n_edges:
@@ -149,9 +148,11 @@ class ArmValidity:
         return ok
 
     def _link_pairs(self, pts: np.ndarray) -> tuple[np.ndarray, ...]:
-        """End points of the non-adjacent link pairs of arms ``(B, n + 1, 2)``: ``(P, B, 2)`` each."""
-        t = pts.transpose(1, 0, 2)
-        return t[self._pair_i], t[self._pair_i + 1], t[self._pair_j], t[self._pair_j + 1]
+        """Coordinates of the non-adjacent link pairs of arms ``(B, n + 1, 2)``: the first links'
+        ``x0, y0, x1, y1`` and the second links' ``ax, ay, bx, by``, ``(P, B)`` each."""
+        x, y = pts[:, :, 0].T, pts[:, :, 1].T  # (n + 1, B)
+        i, j = self._pair_i, self._pair_j
+        return x[i], y[i], x[i + 1], y[i + 1], x[j], y[j], x[j + 1], y[j + 1]
 
     def _near_groups(self, pts: np.ndarray, margin2: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """Links and edge groups whose boxes are closer than ``sqrt(margin2)`` (``(B,)``), or
@@ -181,10 +182,9 @@ class ArmValidity:
         out = np.zeros(len(pts), dtype=bool)
         if len(gi):
             x0, y0, x1, y1 = p0[:, 0].copy(), p0[:, 1].copy(), p1[:, 0].copy(), p1[:, 1].copy()
-            hit = np.zeros(len(gi), dtype=bool)
-            for k in range(EDGE_GROUP):
-                hit |= _hits(x0, y0, x1, y1, self._sax[k, gi], self._say[k, gi],
-                             self._sbx[k, gi], self._sby[k, gi])
+            # every edge of each group at once: (EDGE_GROUP, M) against the M links
+            hit = _hits(x0, y0, x1, y1, self._sax[:, gi], self._say[:, gi], self._sbx[:, gi],
+                        self._sby[:, gi]).any(axis=0)
             out[owner[hit]] = True
         return out
 
@@ -194,7 +194,8 @@ class ArmValidity:
         x, y = pts[:, 1:, 0], pts[:, 1:, 1]  # the base never moves
         clear = np.minimum(np.minimum(x - xmin, xmax - x), np.minimum(y - ymin, ymax - y)).min(axis=1)
         if len(self._pair_i):
-            clear = np.minimum(clear, 0.5 * segment_segment_dist(*self._link_pairs(pts)).min(axis=0))
+            # valid arms: non-adjacent links do not meet, so their distance is the end points'
+            clear = np.minimum(clear, 0.5 * np.sqrt(_apart_segments_d2(*self._link_pairs(pts))).min(axis=0))
         if self.world.n_edges:
             # only groups closer to a link than the clearance so far can lower it
             p0, p1, gi, owner = self._near_groups(pts, clear * clear)
@@ -202,15 +203,14 @@ class ArmValidity:
                 x0, y0, x1, y1 = p0[:, 0].copy(), p0[:, 1].copy(), p1[:, 0].copy(), p1[:, 1].copy()
                 lx, ly = x1 - x0, y1 - y0
                 linv = _inverse(lx * lx + ly * ly)
-                d2 = np.full(len(gi), np.inf)
-                for k in range(EDGE_GROUP):
-                    ax, ay, dx, dy = self._sax[k, gi], self._say[k, gi], self._sdx[k, gi], self._sdy[k, gi]
-                    inv, bx, by = self._sinv[k, gi], self._sbx[k, gi], self._sby[k, gi]
-                    # valid arms do not touch obstacles: the closest points include an end point
-                    d2 = np.minimum(d2, _point_seg_d2(x0, y0, ax, ay, dx, dy, inv))
-                    d2 = np.minimum(d2, _point_seg_d2(x1, y1, ax, ay, dx, dy, inv))
-                    d2 = np.minimum(d2, _point_seg_d2(ax, ay, x0, y0, lx, ly, linv))
-                    d2 = np.minimum(d2, _point_seg_d2(bx, by, x0, y0, lx, ly, linv))
+                # every edge of each group at once, (EDGE_GROUP, M); valid arms do not touch
+                # obstacles, so the closest points include an end point of the link or the edge
+                ax, ay, dx, dy = self._sax[:, gi], self._say[:, gi], self._sdx[:, gi], self._sdy[:, gi]
+                inv, bx, by = self._sinv[:, gi], self._sbx[:, gi], self._sby[:, gi]
+                d2 = np.minimum(np.minimum(_point_seg_d2(x0, y0, ax, ay, dx, dy, inv),
+                                           _point_seg_d2(x1, y1, ax, ay, dx, dy, inv)),
+                                np.minimum(_point_seg_d2(ax, ay, x0, y0, lx, ly, linv),
+                                           _point_seg_d2(bx, by, x0, y0, lx, ly, linv))).min(axis=0)
                 nearest = np.full(len(pts), np.inf)
                 np.minimum.at(nearest, owner, d2)
                 clear = np.minimum(clear, np.sqrt(nearest))
@@ -290,6 +290,30 @@ def _point_seg_d2(px: np.ndarray, py: np.ndarray, ax: np.ndarray, ay: np.ndarray
     """Squared distance from points ``p`` to segments ``a -> a + d`` (``inv = 1 / |d|^2``)."""
     wx, wy = px - ax, py - ay
     t = np.minimum(np.maximum((wx * dx + wy * dy) * inv, 0.0), 1.0)
+    ex, ey = wx - t * dx, wy - t * dy
+    return ex * ex + ey * ey
+
+
+def _apart_segments_d2(x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, ax: np.ndarray,
+                       ay: np.ndarray, bx: np.ndarray, by: np.ndarray) -> np.ndarray:
+    """Squared distance between closed segments ``(x0, y0)-(x1, y1)`` and ``a-b`` that do not
+    meet: the smallest end-point-to-segment distance (the numbers of
+    :func:`planner.core.geometry.segment_segment_dist`)."""
+    rx, ry, sx, sy = x1 - x0, y1 - y0, bx - ax, by - ay
+    r2, s2 = rx * rx + ry * ry, sx * sx + sy * sy
+    return np.minimum(np.minimum(_point_seg_d2_div(x0, y0, ax, ay, sx, sy, s2),
+                                 _point_seg_d2_div(x1, y1, ax, ay, sx, sy, s2)),
+                      np.minimum(_point_seg_d2_div(ax, ay, x0, y0, rx, ry, r2),
+                                 _point_seg_d2_div(bx, by, x0, y0, rx, ry, r2)))
+
+
+def _point_seg_d2_div(px: np.ndarray, py: np.ndarray, ax: np.ndarray, ay: np.ndarray, dx: np.ndarray,
+                      dy: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """Squared distance from points ``p`` to segments ``a -> a + d`` (``den = |d|^2``), dividing
+    as :func:`planner.core.geometry.point_segment_dist2` does."""
+    wx, wy = px - ax, py - ay
+    t = np.clip(np.divide(wx * dx + wy * dy, den, out=np.zeros(np.broadcast(wx, den).shape), where=den > 0.0),
+                0.0, 1.0)
     ex, ey = wx - t * dx, wy - t * dy
     return ex * ex + ey * ey
 

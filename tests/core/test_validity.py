@@ -227,3 +227,19 @@ def test_random_worlds_exercise_both_outcomes() -> None:
 
     probe()
     assert valid_total > 50 and invalid_total > 50
+
+
+def test_link_pair_kernels_give_the_geometry_modules_numbers() -> None:
+    """The validity checker's 1-D kernels decide and measure link pairs exactly as
+    :mod:`planner.core.geometry` does (bit for bit), on random segments, touching ones included."""
+    from planner.core import validity
+    from planner.core.geometry import segment_segment_dist, segments_intersect
+
+    rng = np.random.default_rng(7)
+    p1, p2, q1, q2 = (rng.integers(0, 6, size=(20000, 2)).astype(float) for _ in range(4))  # many collinear
+    coords = (p1[:, 0], p1[:, 1], p2[:, 0], p2[:, 1], q1[:, 0], q1[:, 1], q2[:, 0], q2[:, 1])
+    meet = segments_intersect(p1, p2, q1, q2)
+    np.testing.assert_array_equal(validity._hits(*coords), meet)
+    apart = np.sqrt(validity._apart_segments_d2(*coords))
+    assert meet.any() and (~meet).any()
+    np.testing.assert_array_equal(apart[~meet], segment_segment_dist(p1, p2, q1, q2)[~meet])
