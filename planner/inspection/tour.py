@@ -44,6 +44,7 @@ from __future__ import annotations
 import itertools
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import Enum
 from functools import cached_property
@@ -58,8 +59,10 @@ from planner.inspection.candidate_roadmap import CspaceIndex, RoadmapLegs
 from planner.inspection.cover import ViewpointPool
 from planner.inspection.coverage import points_needed
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
+from planner.inspection.prm_legs import PrmLegOptions, PrmLegs
 from planner.inspection.routing import RouteMethod, route_cover_search, route_greedy
 from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver
+from planner.motion.roadmap import Roadmap
 from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
 from planner.motion.space import JointSpace
 from planner.post.shortcut import ShortcutOptions, shortcut_path
@@ -79,6 +82,9 @@ class LegMode(str, Enum):
     #: :class:`~planner.inspection.candidate_roadmap.RoadmapLegs` over the candidates (true costs), with
     #: DirectOrConnect between its components.
     ROADMAP = "roadmap"
+    #: :class:`~planner.inspection.prm_legs.PrmLegs`: one lazy motion roadmap of the world
+    #: (:class:`planner.motion.roadmap.Roadmap`), true roadmap path costs, grown where a leg needs it.
+    PRM = "prm"
 
 
 #: Fraction of the first uniform samples that must become candidates for :attr:`LegMode.AUTO` to
@@ -306,6 +312,19 @@ def plan_viewpoint_tour(problem: Problem, options: TourOptions | None = None,
     return _TourRun(problem, options, rng, t0, resolve(deadline, options.max_time_s), legs).solve()
 
 
+def runner_with(roadmap: Roadmap) -> Callable[..., PlanResult]:
+    """A registry-style runner ``(problem, options, rng, deadline=None) -> PlanResult``: the tour
+    with :attr:`LegMode.PRM` legs on ``roadmap`` (e.g. one read with
+    :func:`planner.motion.roadmap.load_roadmap`), so repeated tours in one world share it."""
+
+    def run(problem: Problem, options: TourOptions | None = None, rng: np.random.Generator | None = None,
+            deadline: Deadline | None = None) -> PlanResult:
+        rng = rng if rng is not None else np.random.default_rng()
+        return plan_viewpoint_tour(problem, options, rng, deadline, legs=PrmLegs(problem, None, rng, roadmap=roadmap))
+
+    return run
+
+
 def _jsonable(options: TourOptions) -> TourOptions:
     """The options without the nested viewpoint options (not JSON-ready)."""
     return replace(options, viewpoint=None)
@@ -480,6 +499,8 @@ class _TourRun:
             fallback = DirectOrConnect(self.problem, replace(o.legs, connect_iterations=o.roadmap_connect_iterations),
                                        self.rng)
             self.legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours, o.roadmap_blend)
+        elif mode is LegMode.PRM:
+            self.legs = PrmLegs(self.problem, PrmLegOptions(), self.rng)
         self.leg_mode = mode
         log.debug("legs: %s (%.3f of the first samples are candidates)", mode.value, rate)
 

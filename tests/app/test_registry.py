@@ -202,4 +202,28 @@ def test_cli_plans_on_a_saved_roadmap_and_refuses_misuse(tmp_path: Path, capsys:
     assert main(["plan", str(ROOM), "--planner", "prm", "--roadmap", str(roadmap)]) == 2  # another world
     assert "another world" in capsys.readouterr().err
     assert main(["plan", cluttered, "--roadmap", str(roadmap)]) == 2  # rrt-connect has no roadmap
-    assert "only the prm planner" in capsys.readouterr().err
+    assert "only prm and viewpoint-tour plan on a roadmap" in capsys.readouterr().err
+
+
+def test_cli_tour_joins_its_legs_on_a_saved_roadmap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from planner.inspection import tour
+
+    made = []
+    real = tour.PrmLegs
+
+    def spy(problem, options=None, rng=None, roadmap=None):
+        made.append(roadmap)
+        return real(problem, options, rng, roadmap=roadmap)
+
+    monkeypatch.setattr(tour, "PrmLegs", spy)
+    snake = str(REPO / "problems" / "snake_inspection.json")
+    roadmap, out = tmp_path / "rm.npz", tmp_path / "p.json"
+    assert main(["roadmap", "build", snake, "-o", str(roadmap), "--seed", "1"]) == 0
+    assert main(["plan", snake, "--roadmap", str(roadmap), "--no-smooth", "--max-iterations", "2",
+                 "-o", str(out)]) in (0, 1)
+    data = json.loads(out.read_text())
+    assert data["extra"]["legs"] is None  # legs from outside the tour: the roadmap's
+    assert len(made) == 1 and made[0] is not None and len(made[0]) > 0
+    problem = load_problem(snake)
+    report = check_path(problem, read_path(out, problem.arm.n_joints))
+    assert report.valid and report.coverage > check_path(problem, problem.start[None]).coverage

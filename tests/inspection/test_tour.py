@@ -122,7 +122,8 @@ def test_a_cspace_scene_gets_cspace_short_paths(room):
     assert total[Metric.CSPACE] < total[Metric.JOINTS]
 
 
-@pytest.mark.parametrize("kwargs", [{"route": RouteMethod.GREEDY}, {"leg_mode": LegMode.ROADMAP}])
+@pytest.mark.parametrize("kwargs", [{"route": RouteMethod.GREEDY}, {"leg_mode": LegMode.ROADMAP},
+                                    {"leg_mode": LegMode.PRM}])
 def test_other_modes_give_valid_paths(room, kwargs):
     res = plan_viewpoint_tour(room, TourOptions(**{**SMALL, **kwargs}), np.random.default_rng(5))
     rep = check_path(room, res.path)

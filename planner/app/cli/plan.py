@@ -29,6 +29,8 @@ _PLAN_FLAGS = {"time_limit": "max_time_s", "max_iterations": "max_iterations", "
                "coverage": "coverage"}
 
 
+#: Planners that can plan on a ``--roadmap`` file.
+ROADMAP_PLANNERS = (PlannerKind.PRM, PlannerKind.VIEWPOINT_TOUR)
 #: Seconds of a ``--time-limit`` kept for writing a picture, an animation (the path file:
 #: :data:`~planner.app.cli.session.PATH_FILE_RESERVE_S`).
 PLOT_RESERVE_S = 1.0
@@ -87,16 +89,22 @@ def _options(args: argparse.Namespace, kind: PlannerKind) -> dict[str, Any]:
 
 def _roadmap_planner(args: argparse.Namespace, problem: Problem, kind: PlannerKind,
                      options: dict[str, Any]) -> PlannerFn:
-    """The planner call: the registry's, or the PRM on the ``--roadmap`` file (refused when stale)."""
+    """The planner call: the registry's, or the PRM or the tour on the ``--roadmap`` file (refused
+    when stale)."""
     if args.roadmap is None:
         return run_planner
-    if kind is not PlannerKind.PRM:
-        raise InputError("command line", "--roadmap", f"only the prm planner plans on a roadmap, not {kind.value}")
-    from planner.motion.prm import runner_with
+    if kind not in ROADMAP_PLANNERS:
+        raise InputError("command line", "--roadmap", f"only {' and '.join(k.value for k in ROADMAP_PLANNERS)} "
+                         f"plan on a roadmap, not {kind.value}")
     from planner.motion.roadmap import load_roadmap
 
     metric = options.get("metric") or problem.cost_metric
-    return planner_with(runner_with(load_roadmap(args.roadmap, problem, metric)))
+    roadmap = load_roadmap(args.roadmap, problem, metric)
+    if kind is PlannerKind.PRM:
+        from planner.motion.prm import runner_with
+    else:
+        from planner.inspection.tour import runner_with
+    return planner_with(runner_with(roadmap))
 
 
 def _summary(kind: PlannerKind, out: Outcome) -> list[str]:
@@ -189,8 +197,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the cost every stage optimises and reports (default: the problem's `cost`, else joints)")
     p.add_argument("--max-iterations", type=int, metavar="N", help="planning iteration budget")
     p.add_argument("--roadmap", metavar="ROADMAP.npz",
-                   help="prm: plan on this roadmap (from `planner roadmap build`; refused if built for another "
-                   "world, arm or metric)")
+                   help="prm, viewpoint-tour: plan on this roadmap (from `planner roadmap build`; the tour joins "
+                   "its legs on it; refused if built for another world, arm or metric)")
     p.add_argument("-o", "--output", metavar="PATH.json", help="write the path file here (atomically)")
     p.add_argument("--no-smooth", action="store_true",
                    help="skip the post-processing (by default the path is shortened by `planner smooth`'s "
