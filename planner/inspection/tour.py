@@ -13,8 +13,10 @@ best path from its first round on:
 2. **Legs.** A :class:`~planner.inspection.legs.LegPlanner` prices and joins legs.
    :attr:`LegMode.AUTO` picks, from how many of the first uniform samples became candidates,
    the candidate roadmap (:mod:`planner.inspection.candidate_roadmap`: true shortest-path costs, paths
-   valid by construction) for dense pools, or the direct motion / via / RRT-Connect planner
-   (:mod:`planner.inspection.legs`, straight-line estimates) for sparse ones.
+   valid by construction) for dense pools, or legs on one lazy motion roadmap of the world
+   (:mod:`planner.inspection.prm_legs`: true roadmap path costs) for sparse, cluttered ones; the
+   direct motion / via / RRT-Connect planner (:mod:`planner.inspection.legs`, straight-line
+   estimates) on request.
 3. **Route.** Which candidates to visit and in which order, as one optimisation in the scene's
    cost metric (:mod:`planner.inspection.routing`, :class:`~planner.inspection.routing.RouteMethod`),
    warm-started from the best route so far, over the candidates the start can reach. Leg costs
@@ -74,7 +76,8 @@ class LegMode(str, Enum):
 
     #: :attr:`ROADMAP` when at least :data:`AUTO_ROADMAP_RATE` of the first uniform samples became
     #: candidates (a dense pool makes a cheap roadmap, and the straight-line estimates of a
-    #: cluttered, self-colliding arm are unreliable), else :attr:`DIRECT`.
+    #: cluttered, self-colliding arm are unreliable), else :attr:`PRM` (a sparse pool: the world's
+    #: own roadmap joins its candidates).
     AUTO = "auto"
     #: :class:`~planner.inspection.legs.DirectOrConnect`: straight-line estimates; the direct
     #: motion, a one-via detour, or RRT-Connect.
@@ -88,8 +91,11 @@ class LegMode(str, Enum):
 
 
 #: Fraction of the first uniform samples that must become candidates for :attr:`LegMode.AUTO` to
-#: pick the roadmap (dimensionless): the iris-like scene has about 0.3, the room about 0.003.
-AUTO_ROADMAP_RATE = 0.05
+#: pick the candidate roadmap (dimensionless): the iris-like scene has about 0.3, the snake 0.08, the
+#: cluttered inspection problem 0.009, the room 0.002; below it the motion roadmap's legs reached
+#: full coverage 1.3x (room), 2.3x (snake) and 3.0x (cluttered, where RRT-Connect legs reached it
+#: on 3 of 8 seeds) sooner than the alternatives, at 0.71-1.05x their cost.
+AUTO_ROADMAP_RATE = 0.15
 
 #: Name of this planner in results and path files.
 PLANNER_NAME = "viewpoint-tour"
@@ -493,7 +499,7 @@ class _TourRun:
         samples that became candidates (for :attr:`LegMode.AUTO`)."""
         mode = self.options.leg_mode
         if mode is LegMode.AUTO:
-            mode = LegMode.ROADMAP if rate >= AUTO_ROADMAP_RATE else LegMode.DIRECT
+            mode = LegMode.ROADMAP if rate >= AUTO_ROADMAP_RATE else LegMode.PRM
         if mode is LegMode.ROADMAP:
             o = self.options
             fallback = DirectOrConnect(self.problem, replace(o.legs, connect_iterations=o.roadmap_connect_iterations),
