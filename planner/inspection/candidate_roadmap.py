@@ -29,6 +29,7 @@ from scipy.spatial import cKDTree
 
 from planner.core.arm import Arm
 from planner.core.budget import Deadline
+from planner.core.config_ids import ConfigIds
 from planner.core.metrics import Metric, distance
 from planner.core.problem import Problem
 from planner.inspection.legs import LegPlanner
@@ -105,7 +106,7 @@ class RoadmapLegs:
             raise ValueError(f"blend must be a fraction in [0, 1], got {blend}")
         self.blend = blend
         self.nodes = np.zeros((0, problem.arm.n_joints))
-        self._index: dict[bytes, int] = {}
+        self._index = ConfigIds()
         self._rows: list[np.ndarray] = []
         self._cols: list[np.ndarray] = []
         self._weights: list[np.ndarray] = []
@@ -133,15 +134,10 @@ class RoadmapLegs:
     def node_ids(self, configs: np.ndarray) -> np.ndarray:
         """Node ids ``(k,)`` of configurations ``(k, n)``, adding the new ones (and their edges)."""
         configs = np.atleast_2d(np.asarray(configs, dtype=float))
-        keys = [c.tobytes() for c in configs]
-        fresh: list[int] = []
-        for k, key in enumerate(keys):
-            if key not in self._index:
-                self._index[key] = len(self.nodes) + len(fresh)
-                fresh.append(k)
-        if fresh:
+        ids, fresh = self._index.intern(configs)
+        if len(fresh):
             self._add(configs[fresh])
-        return np.array([self._index[key] for key in keys], dtype=int)
+        return ids
 
     def _add(self, new: np.ndarray) -> None:
         """Append nodes and join each to its nearest nodes by the valid direct motions."""

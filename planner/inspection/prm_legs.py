@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from planner.core.budget import Deadline
+from planner.core.config_ids import ConfigIds
 from planner.core.metrics import distance
 from planner.core.problem import Problem
 from planner.motion.lazy_graph import (
@@ -187,7 +188,7 @@ class PrmLegs:
         self.rng = rng if rng is not None else np.random.default_rng()
         self._roadmap = roadmap
         n, k = problem.arm.n_joints, self.options.attach
-        self._ids: dict[bytes, int] = {}
+        self._ids = ConfigIds()
         self._configs = np.zeros((0, n))
         # attachment of every known configuration: nearest roadmap nodes, metric lengths, edge statuses
         self._att_idx = np.zeros((0, k), dtype=np.int64)
@@ -264,13 +265,8 @@ class PrmLegs:
     def ids(self, configs: np.ndarray) -> np.ndarray:
         """Ids ``(B,)`` of configurations ``(B, n)``; new ones are attached (one neighbour query)."""
         configs = np.atleast_2d(np.asarray(configs, dtype=float))
-        keys = [c.tobytes() for c in configs]
-        fresh: list[int] = []
-        for k, key in enumerate(keys):
-            if key not in self._ids:
-                self._ids[key] = len(self._configs) + len(fresh)
-                fresh.append(k)
-        if fresh:
+        ids, fresh = self._ids.intern(configs)
+        if len(fresh):
             new = configs[fresh]
             idx, d, status = self._attach(new)
             self._configs = np.vstack((self._configs, new))
@@ -279,7 +275,7 @@ class PrmLegs:
             self._att_status = np.vstack((self._att_status, status))
             if self.options.hubs:
                 self._changed()
-        return np.array([self._ids[key] for key in keys], dtype=np.int64)
+        return ids
 
     # ------------------------------------------------------------------ costs
     def _graph_matrix(self) -> sp.csr_matrix:
