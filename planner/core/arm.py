@@ -162,6 +162,14 @@ class Arm:
         """End-effector position, shape ``(2,)`` or ``(B, 2)`` (workspace units)."""
         return self.joint_positions(q)[..., -1, :]
 
+    def pose_jacobian(self, positions: np.ndarray) -> np.ndarray:
+        """Jacobians ``(B, 3, n)`` of the end-effector pose (x, y, unwrapped heading) with respect
+        to the joint angles, from joint positions ``(B, n + 1, 2)`` (:meth:`joint_positions`):
+        joint ``i`` turns the end effector about itself, ``d ee / d q_i = perp(ee - p_i)``, and
+        the heading by 1."""
+        lever = positions[:, -1:, :] - positions[:, :-1, :]  # (B, n, 2): from joint i to the end effector
+        return np.stack((-lever[..., 1], lever[..., 0], np.ones(lever.shape[:-1])), axis=1)
+
     def heading(self, q: np.ndarray) -> np.ndarray:
         """End-effector (camera) heading wrapped to ``[-pi, pi)`` (radians)."""
         q = np.asarray(q, dtype=float)

@@ -79,8 +79,8 @@ def dls_iterate(space: JointSpace, q: np.ndarray, target: np.ndarray, options: I
         pts = arm.joint_positions(q)
         ee = pts[:, -1, :]
         err = target - ee  # (B, 2)
-        lever = ee[:, None, :] - pts[:, :-1, :]  # (B, n, 2): from joint i to the end effector
-        jx, jy = -lever[..., 1], lever[..., 0]  # d ee / d q_i = perp(lever_i)
+        jac = arm.pose_jacobian(pts)
+        jx, jy = jac[:, 0], jac[:, 1]  # of the end-effector position
         # (J J^T + lambda^2 I) is 2 x 2 per start: solve it in closed form
         a = (jx * jx).sum(axis=1) + lam2
         b = (jx * jy).sum(axis=1)

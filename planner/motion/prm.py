@@ -22,7 +22,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -145,12 +145,10 @@ class PrmOptions:
 
     def roadmap_options(self, metric: Metric) -> RoadmapOptions:
         """The roadmap options these options imply, with planning metric ``metric``."""
-        return RoadmapOptions(samples=self.samples, gaussian=self.gaussian, bridge=self.bridge, focus=self.focus,
-                              gaussian_std=self.gaussian_std, bridge_std=self.bridge_std, focus_std=self.focus_std,
-                              neighbours=self.neighbours, max_draws=self.max_draws,
-                              max_searches=self.max_searches, screen_resolution=self.screen_resolution,
-                              screen_around=self.screen_around, eager_points=self.eager_points,
-                              certify_refine=self.certify_refine, coarse_points=self.coarse_points, metric=metric)
+        # every roadmap option is also a PRM option, by the same name (a missing one fails here,
+        # in __post_init__)
+        shared = {f.name: getattr(self, f.name) for f in fields(RoadmapOptions) if f.name != "metric"}
+        return RoadmapOptions(**shared, metric=metric)
 
 
 def plan_prm(problem: Problem, options: PrmOptions | None = None, rng: np.random.Generator | None = None,

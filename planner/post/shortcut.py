@@ -240,13 +240,6 @@ def _partial_candidates(w: _WorkPath, a: np.ndarray, ta: np.ndarray, b: np.ndarr
     return _Candidates(a=a, b=b, new=new, start=np.concatenate(([0], np.cumsum(counts))))
 
 
-def _pose_jacobian(arm: Arm, q: np.ndarray) -> np.ndarray:
-    """Jacobians ``(M, 3, n)`` of the end-effector pose (x, y, heading) at configurations ``(M, n)``."""
-    pos = arm.joint_positions(q)
-    lever = pos[:, -1:, :] - pos[:, :-1, :]                          # joint j -> end effector
-    return np.stack((-lever[..., 1], lever[..., 0], np.ones(lever.shape[:-1])), axis=1)
-
-
 def _pose(arm: Arm, q: np.ndarray) -> np.ndarray:
     """End-effector poses ``(M, 3)``: position and unwrapped heading (radians)."""
     return np.concatenate((arm.end_effector(q), (arm.base_angle + q.sum(axis=-1))[:, None]), axis=1)
@@ -254,7 +247,7 @@ def _pose(arm: Arm, q: np.ndarray) -> np.ndarray:
 
 def _null_steps(arm: Arm, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """``direction`` ``(M, n)`` projected on the null space of the pose Jacobian at ``q``."""
-    jac = _pose_jacobian(arm, q)
+    jac = arm.pose_jacobian(arm.joint_positions(q))
     pinv = np.linalg.pinv(jac)                                        # (M, n, 3)
     return direction - np.einsum("mij,mj->mi", pinv, np.einsum("mij,mj->mi", jac, direction))
 
@@ -284,7 +277,7 @@ def _pull_candidates(w: _WorkPath, rng: np.random.Generator, m: int) -> _Candida
         scale = np.linalg.norm(straight[null], axis=1) / np.maximum(np.linalg.norm(move, axis=1), MIN_GAIN)
         q1 = c + (frac[null] * scale)[:, None] * move
         err = _pose(arm, c) - _pose(arm, q1)
-        q1 = q1 + np.einsum("mij,mj->mi", np.linalg.pinv(_pose_jacobian(arm, q1)), err)
+        q1 = q1 + np.einsum("mij,mj->mi", np.linalg.pinv(arm.pose_jacobian(arm.joint_positions(q1))), err)
         step[null] = q1 - c
     new = normalise(arm, here[k] + step)
     return _Candidates(a=k, b=k + 1, new=new, start=np.arange(m + 1))

@@ -158,3 +158,19 @@ def test_check_config_shape() -> None:
 def test_arm_is_frozen() -> None:
     with pytest.raises(AttributeError):
         Arm().links = (1.0,)  # type: ignore[misc]
+
+
+def test_pose_jacobian_matches_finite_differences() -> None:
+    arm = Arm(links=(0.2, 0.1, 0.2, 0.3, 0.1), base=(1.0, 0.0), base_angle=0.3)
+    q = np.random.default_rng(5).uniform(-math.pi, math.pi, size=(7, 5))
+    jac = arm.pose_jacobian(arm.joint_positions(q))
+    assert jac.shape == (7, 3, 5)
+
+    def pose(qs: np.ndarray) -> np.ndarray:  # heading unwrapped, so differences are smooth
+        return np.concatenate((arm.end_effector(qs), (arm.base_angle + qs.sum(axis=-1))[:, None]), axis=1)
+
+    h = 1e-6
+    for i in range(5):
+        dq = np.zeros(5)
+        dq[i] = h
+        np.testing.assert_allclose((pose(q + dq) - pose(q - dq)) / (2 * h), jac[:, :, i], atol=1e-8)

@@ -101,7 +101,7 @@ def test_null_space_steps_keep_the_camera_pose():
     q = rng.uniform(-math.pi, math.pi, size=(50, 4))
     direction = rng.normal(size=(50, 4))
     step = shortcut._null_steps(arm, q, direction)
-    jac = shortcut._pose_jacobian(arm, q)
+    jac = arm.pose_jacobian(arm.joint_positions(q))
     assert np.abs(np.einsum("mij,mj->mi", jac, step)).max() < 1e-9
     assert np.linalg.norm(step, axis=1).min() > 0.0
     small = 0.05 * step / np.linalg.norm(step, axis=1, keepdims=True)
