@@ -60,7 +60,7 @@ from planner.motion.lazy_graph import (
     LazyStats,
     lazy_shortest,
 )
-from planner.motion.roadmap import MIN_WEIGHT, Roadmap, RoadmapOptions, folds
+from planner.motion.roadmap import MIN_WEIGHT, Roadmap, RoadmapOptions, eager_invalid, folds
 from planner.post.shortcut import ShortcutOptions, shortcut_path
 
 log = logging.getLogger(__name__)
@@ -250,17 +250,9 @@ class PrmLegs:
         return idx, d, status
 
     def _eager_invalid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Which motions ``a -> b`` ``(E, n)`` fold or hit an obstacle at one of ``eager_points``
-        evenly spaced states (one validity call): invalid for sure."""
-        bad = folds(self.problem.arm, a, b)
-        points = self.options.eager_points
-        live = np.flatnonzero(~bad)
-        if points and len(live):
-            t = np.arange(1, points + 1) / (points + 1)
-            states = self.roadmap.space.interpolate(a[live, None, :], b[live, None, :], t[None, :])
-            ok = self.problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points)
-            bad[live[~ok.all(axis=1)]] = True
-        return bad
+        """Which motions ``a -> b`` ``(E, n)`` are invalid for sure (:func:`eager_invalid` with
+        ``options.eager_points``)."""
+        return eager_invalid(self.problem, self.roadmap.space, a, b, self.options.eager_points)
 
     def ids(self, configs: np.ndarray) -> np.ndarray:
         """Ids ``(B,)`` of configurations ``(B, n)``; new ones are attached (one neighbour query)."""

@@ -307,17 +307,9 @@ class Roadmap:
         self.status[fresh[self._eager_invalid(a, b)]] = INVALID
 
     def _eager_invalid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Which new edges ``a -> b`` ``(E, n)`` each are invalid by the checks made when an edge
-        is made: folding, and ``options.eager_points`` evenly spaced states (one validity call)."""
-        bad = folds(self.problem.arm, a, b)
-        points = self.options.eager_points
-        live = np.flatnonzero(~bad)
-        if points and len(live):
-            t = np.arange(1, points + 1) / (points + 1)
-            states = self.space.interpolate(a[live, None, :], b[live, None, :], t[None, :])
-            ok = self.problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points).all(axis=1)
-            bad[live[~ok]] = True
-        return bad
+        """Which new edges ``a -> b`` ``(E, n)`` are invalid by the checks made when an edge is
+        made (:func:`eager_invalid` with ``options.eager_points``)."""
+        return eager_invalid(self.problem, self.space, a, b, self.options.eager_points)
 
     def certify(self, deadline: Deadline | None = None, chunk: int = 4096) -> int:
         """Certify every uncertified edge both ways (offline, for a multi-query roadmap): screen
@@ -619,6 +611,20 @@ def folds(arm: Arm, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     start = wrap_angle(a[:, 1:])
     end = start + joint_delta(arm, a, b)[:, 1:]
     return ((end >= math.pi) | (end <= -math.pi) | (start == -math.pi)).any(axis=1)
+
+
+def eager_invalid(problem: Problem, space: JointSpace, a: np.ndarray, b: np.ndarray, points: int) -> np.ndarray:
+    """Which motions ``a -> b`` ``(E, n)`` are invalid for sure by the cheap checks made when an
+    edge is made: folding (:func:`folds`), or an invalid state among ``points`` evenly spaced
+    interior states (one validity call): ``(E,)``."""
+    bad = folds(problem.arm, a, b)
+    live = np.flatnonzero(~bad)
+    if points and len(live):
+        t = np.arange(1, points + 1) / (points + 1)
+        states = space.interpolate(a[live, None, :], b[live, None, :], t[None, :])
+        ok = problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points).all(axis=1)
+        bad[live[~ok]] = True
+    return bad
 
 
 def _edge_keys(pairs: np.ndarray) -> np.ndarray:

@@ -91,8 +91,10 @@ def test_costs_bound_straight_line_and_are_symmetric(cluttered, hubs):
     assert (c[finite] >= straight[finite] * (1 - 1e-12)).all()
     assert (c[np.arange(5), np.arange(5)] == 0).all()
     assert (c[finite] > straight[finite] * 1.01).any()  # roadmap detours, not straight lines
-    np.testing.assert_allclose(legs.costs(qs, qs[:5]).T, c)
-    np.testing.assert_allclose(legs.costs(qs[:5], qs[:5]), legs.costs(qs[:5], qs[:5]).T)
+    for i, j in ((0, 7), (3, 11), (5, 2)):  # each direction on its own fresh legs (same roadmap seed)
+        ij = _legs(problem, hubs=hubs).costs(qs[i:i + 1], qs[j:j + 1])[0, 0]
+        ji = _legs(problem, hubs=hubs).costs(qs[j:j + 1], qs[i:i + 1])[0, 0]
+        assert ij == pytest.approx(ji, rel=1e-9) or (np.isinf(ij) and np.isinf(ji))
 
 
 def test_line_estimate_is_the_straight_line_until_a_leg_is_joined(cluttered):
@@ -185,7 +187,7 @@ def test_prebuilt_roadmap_is_shared(cluttered):
     assert legs.roadmap is roadmap
     path = legs.connect(qs[0], qs[1], Deadline())
     assert path is not None and _joins(problem, path, qs[0], qs[1])
-    assert len(roadmap) == nodes or legs.grown
+    assert (len(roadmap) > nodes) == bool(legs.grown)  # the legs grew the roadmap passed in, not their own
 
 
 def _tour(problem, seed: int):

@@ -147,7 +147,9 @@ def test_reaching_gives_valid_separated_goal_states(cluttered_motion: Problem) -
 def test_goal_region_of_a_position_goal(cluttered_motion: Problem) -> None:
     region = goal_region(cluttered_motion, np.random.default_rng(1), PrmOptions(ik_solutions=5))
     assert region.configs.shape == (5, 4)
-    assert region.reached(region.configs).all()
+    goal = cluttered_motion.goal
+    reach = np.linalg.norm(cluttered_motion.arm.end_effector(region.configs) - np.asarray(goal.position), axis=1)
+    assert (reach <= goal.tolerance).all()
     assert cluttered_motion.validity.is_valid(region.configs).all()
 
 
