@@ -67,7 +67,8 @@ class CspaceIndex:
         self.tree = cKDTree(self._map(configs), boxsize=self._box)
 
     def _map(self, qs: np.ndarray) -> np.ndarray:
-        return np.mod(np.atleast_2d(qs) + self._offset, self._box)
+        x = np.mod(np.atleast_2d(qs) + self._offset, self._box)
+        return np.where(x >= self._box, 0.0, x)  # mod of a tiny negative rounds up to the period itself
 
     def query(self, qs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Distances and indices ``(M, k)`` of the ``k`` nearest configurations to each of ``qs``
@@ -245,7 +246,8 @@ class RoadmapLegs:
         """Make a valid path's waypoints nodes and its motions edges (the caller vouches for them:
         every motion certified), so shortest paths can follow it."""
         ids = self.node_ids(path)
-        src, dst = ids[:-1], ids[1:]
+        pairs = np.unique(np.sort(np.stack((ids[:-1], ids[1:]), axis=1), axis=1), axis=0)  # a motion once
+        src, dst = pairs[:, 0], pairs[:, 1]
         graph = self.graph()
         known = (np.asarray(graph[src, dst]).ravel() != 0) | (np.asarray(graph[dst, src]).ravel() != 0)
         new = (src != dst) & ~known  # an edge twice would sum its weights

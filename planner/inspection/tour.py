@@ -610,7 +610,8 @@ class _TourRun:
                 views = self.vis.seen(smoothed)
                 if self._offer(smoothed, views.any(axis=0), raw_cost):
                     improved = True
-                    self.route = self._adopt(smoothed, views)
+                    if not self.expired():  # adoption joins every new waypoint: no work past the deadline
+                        self.route = self._adopt(smoothed, views)
         log.debug("round %d: %d viewpoints, %d candidates, best coverage %.3f cost %.3f", self.rounds,
                   len(visited) - 1, len(self.pool), float(self.best.seen.mean()),
                   self.problem.path_cost(self.best.path))

@@ -74,6 +74,11 @@ class ShortcutOptions:
         Fraction of the candidates of a round that are partial shortcuts (``[0, 1]``).
     vertex_share
         Fraction of the full shortcuts whose ends snap to waypoints (vertex reduction).
+    greedy
+        Run greedy passes (before and after the random rounds).
+    max_time_s
+        Wall-clock cap (seconds) of all passes together: no greedy step and no random round
+        starts after it (nor after the caller's deadline). The rounds bound the work first.
     pull_share
         Fraction of the candidates of a round that are pull edits (``[0, 1]``; taken before the
         partial and full shortcuts share the rest).

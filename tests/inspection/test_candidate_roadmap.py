@@ -111,3 +111,29 @@ def test_pool_indices_find_or_add():
     assert len(pool) == 3
     np.testing.assert_array_equal(pool.configs[2], qs[1])
     np.testing.assert_array_equal(pool.seen[2], seen[1])
+
+
+def test_cspace_index_takes_angles_a_rounding_step_outside_the_box():
+    """A free joint one float below -pi, or a limited one one float below its lower limit, maps
+    into the periodic box (the tree refuses points on its upper edge) at distance ~0 of itself."""
+    arm = Arm(links=(1.0, 1.0, 1.0), base=(0.0, 0.0), joint_limits=((0.0, np.pi), None, None))
+    edge = np.array([[np.nextafter(0.0, -1.0), np.nextafter(-np.pi, -4.0), 0.5]])
+    data = np.vstack((edge, [[1.0, 1.0, 1.0]]))
+    d, idx = CspaceIndex(arm, data).query(edge, 1)
+    assert idx[0, 0] == 0 and d[0, 0] < 1e-12
+
+
+def test_a_path_repeating_a_motion_adds_its_edge_once(iris):
+    """A motion that appears twice in an adopted path (there and back) is one edge at its own
+    weight, not the sum of the two."""
+    problem, qs = iris
+    legs = RoadmapLegs(problem, DirectOrConnect(problem, LegOptions(), np.random.default_rng(0)))
+    ok = problem.motion.motions_valid(np.repeat(qs[:1], len(qs) - 1, axis=0), qs[1:])
+    far = distance(problem.arm, qs[:1], qs[1:], problem.cost_metric) * ok
+    a, b = qs[0], qs[1 + int(np.argmax(far))]  # a long valid motion: not a nearest-neighbour edge
+    assert problem.motion.motions_valid(a[None], b[None])[0]
+    legs.node_ids(qs[:300])  # a populated roadmap: a and b are not each other's nearest
+    legs.add_path(np.vstack((a, b, a, b)))
+    ids = legs.node_ids(np.vstack((a, b)))
+    weight = legs.graph()[ids[0], ids[1]] + legs.graph()[ids[1], ids[0]]
+    assert weight == pytest.approx(distance(problem.arm, a, b, problem.cost_metric))

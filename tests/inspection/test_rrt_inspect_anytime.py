@@ -81,7 +81,7 @@ def test_cancel_mid_run_returns_best_path_at_once(room, monkeypatch):
 
 
 def test_viewpoint_solves_take_the_runs_deadline(room, monkeypatch):
-    """A solve started after the cancel gets the cancelled deadline and returns at once."""
+    """Every viewpoint solve gets (a share of) the run's deadline, so a cancel reaches a solve under way."""
     deadline = Deadline()
     seen = []
     real_solve = ViewpointSolver.solve
