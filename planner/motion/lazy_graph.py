@@ -240,11 +240,6 @@ def _check(graph: LazyGraph, edges: np.ndarray, forward: np.ndarray, tests: Edge
     return _test(graph, edges, forward, (UNKNOWN, SCREENED), tests.certify, stats, certify=True)
 
 
-def prescreen(graph: LazyGraph, edges: np.ndarray, tests: EdgeTests, stats: LazyStats) -> None:
-    """Screen the unknown ``edges`` (each from its first node to its second) in one call."""
-    _test(graph, edges, np.ones(len(edges), dtype=bool), (UNKNOWN,), tests.screen, stats, certify=False)
-
-
 def certify_path(graph: LazyGraph, path: np.ndarray, tests: EdgeTests, stats: LazyStats) -> bool:
     """Certify the edges of node ``path`` (all of them certified one way) in the direction the
     path takes where that is not certified yet (ONE call, usually empty). Returns whether the
