@@ -55,7 +55,6 @@ from planner.motion.lazy_graph import (
     UNKNOWN,
     VALID_FORWARD,
     EdgeTests,
-    Layout,
     LazyGraph,
     LazyStats,
     lazy_shortest,
@@ -205,7 +204,6 @@ class PrmLegs:
         self._lk_keys: set[tuple[int, int]] = set()
         self._rows: dict[int, np.ndarray] = {}
         self._matrix: sp.csr_matrix | None = None
-        self._layout: tuple[np.ndarray, Layout] | None = None
         self.stats = LazyStats()
         self.direct = self.quick_joined = self.searched = self.grown = self.failed = self.time_capped = 0
 
@@ -494,12 +492,12 @@ class PrmLegs:
         extra = np.stack((self._att_idx[ends].ravel(), np.repeat(np.array([n, n + 1]), k)), axis=1)[keep]
         status = np.concatenate((rm.status, self._att_status[ends].ravel()[keep]))
         graph = LazyGraph(n + 2, np.vstack((rm.pairs, extra)), np.concatenate((rm.weight, np.maximum(w.ravel()[keep],
-                          MIN_WEIGHT))), status, self._roadmap_layout().extended(n + 2, e, extra))
+                          MIN_WEIGHT))), status, rm.layout().extended(n + 2, e, extra))
         states = np.vstack((rm.nodes, self._configs[ends]))
         stats = LazyStats()
         nodes = lazy_shortest(graph, n, np.array([n + 1]), self._tests(graph, states), max_searches, deadline, stats,
                               rm.options.screen_around)
-        rm.status = graph.status[:e].copy()
+        rm.learn(graph)
         learned = self._att_status[ends].ravel()
         learned[keep] = graph.status[e:]
         self._att_status[ends] = learned.reshape(2, k)
@@ -514,24 +512,17 @@ class PrmLegs:
         extra, extra_w, extra_status, flat = self._hub_edges()
         status = np.concatenate((rm.status, extra_status))
         graph = LazyGraph(n + len(self._configs), np.vstack((rm.pairs, extra)), np.concatenate((rm.weight, extra_w)),
-                          status, self._roadmap_layout().extended(n + len(self._configs), e, extra))
+                          status, rm.layout().extended(n + len(self._configs), e, extra))
         states = np.vstack((rm.nodes, self._configs))
         stats = LazyStats()
         nodes = lazy_shortest(graph, n + i, np.array([n + j]), self._tests(graph, states), max_searches, deadline,
                               stats, rm.options.screen_around)
-        rm.status = graph.status[:e].copy()
+        rm.learn(graph)
         self._att_status.flat[flat] = graph.status[e: e + len(flat)]
         self._lk_status = graph.status[e + len(flat):].copy()
         self._count(stats)
         self._changed()
         return None if nodes is None else states[nodes].copy()
-
-    def _roadmap_layout(self) -> Layout:
-        """The CSR layout of the roadmap's edges (cached until they change)."""
-        pairs = self.roadmap.pairs
-        if self._layout is None or self._layout[0] is not pairs:
-            self._layout = (pairs, Layout.of(len(self.roadmap), pairs))
-        return self._layout[1]
 
     def _tests(self, graph: LazyGraph, states: np.ndarray) -> EdgeTests:
         """The screen (fold test and :data:`SCREEN_FRACTIONS` states, one call) and the certified

@@ -340,7 +340,7 @@ class Roadmap:
         return int((self.status == VALID).sum())
 
     # ------------------------------------------------------------------ queries
-    def _layout(self) -> Layout:
+    def layout(self) -> Layout:
         """The CSR layout of the roadmap's own edges (cached until the edges change)."""
         if self._cached_layout is None or self._cached_layout[0] is not self.pairs:
             self._cached_layout = (self.pairs, Layout.of(len(self.nodes), self.pairs))
@@ -360,7 +360,7 @@ class Roadmap:
         extra, extra_w = np.vstack(tmp_pairs), np.concatenate(tmp_w)
         keep = np.isfinite(extra_w)
         extra, extra_w = extra[keep], np.maximum(extra_w[keep], MIN_WEIGHT)
-        layout = self._layout().extended(n + m, len(self.pairs), extra)
+        layout = self.layout().extended(n + m, len(self.pairs), extra)
         states = np.vstack((self.nodes, configs))
         status = np.full(len(extra), UNKNOWN, dtype=np.int8)
         if self.options.eager_points:  # the cheap checks of new edges, one call
@@ -438,8 +438,9 @@ class Roadmap:
             np.logical_and.at(ok, owner, validity.is_valid(space.interpolate(a[owner], b[owner], t)))
         return ok
 
-    def _learn(self, graph: LazyGraph) -> None:
-        """Keep what a query's graph learned about the roadmap's own edges."""
+    def learn(self, graph: LazyGraph) -> None:
+        """Keep what a search graph learned about the roadmap's own edges (its first edges are
+        the roadmap's, in order, e.g. extended with a query's temporary edges)."""
         self.status = graph.status[: len(self.status)].copy()
 
     def query(self, start: np.ndarray, goals: np.ndarray, deadline: Deadline | None = None,
@@ -485,7 +486,7 @@ class Roadmap:
         cached = self._cached_base
         if cached is None or cached.pairs is not self.pairs or cached.status is not self.status:
             cached = self._cached_base = LazyGraph(len(self.nodes), self.pairs, self.weight, self.status,
-                                                   self._layout())
+                                                   self.layout())
         else:
             cached.resync()
         return cached
@@ -548,7 +549,7 @@ class Roadmap:
                                                self.options.max_searches, deadline or Deadline(), stats)
         if not certified:
             cost = _certified_costs(graph, nodes, cost, pred)
-        self._learn(graph)
+        self.learn(graph)
         self._count(stats)
         np.fill_diagonal(cost, 0.0)
         return cost
