@@ -71,11 +71,12 @@ class Layout:
     def of(cls, n_nodes: int, pairs: np.ndarray) -> Layout:
         """The layout of edges ``pairs`` ``(E, 2)`` (no duplicates, no self-loops) on ``n_nodes`` nodes."""
         e = len(pairs)
-        rows = np.concatenate((pairs[:, 0], pairs[:, 1]))
-        cols = np.concatenate((pairs[:, 1], pairs[:, 0]))
-        ids = sp.csr_matrix((np.tile(np.arange(1, e + 1, dtype=float), 2), (rows, cols)), shape=(n_nodes, n_nodes))
-        ids.sort_indices()
-        return cls(n_nodes, ids.indptr.astype(np.int64), ids.indices.astype(np.int64), ids.data.astype(np.int64) - 1)
+        rows = np.concatenate((pairs[:, 0], pairs[:, 1])).astype(np.int64)
+        cols = np.concatenate((pairs[:, 1], pairs[:, 0])).astype(np.int64)
+        order = np.argsort(rows * n_nodes + cols)  # distinct keys: row-major, columns sorted
+        indptr = np.zeros(n_nodes + 1, dtype=np.int64)
+        np.cumsum(np.bincount(rows, minlength=n_nodes), out=indptr[1:])
+        return cls(n_nodes, indptr, cols[order], np.tile(np.arange(e, dtype=np.int64), 2)[order])
 
     def extended(self, n_nodes: int, first_id: int, pairs: np.ndarray) -> Layout:
         """This layout with ``n_nodes - self.n_nodes`` new nodes and edges ``pairs`` (ids from
@@ -84,7 +85,7 @@ class Layout:
         rows = np.concatenate((pairs[:, 0], pairs[:, 1]))
         cols = np.concatenate((pairs[:, 1], pairs[:, 0]))
         eids = np.concatenate((ids, ids))
-        order = np.lexsort((cols, rows))
+        order = np.argsort(rows.astype(np.int64) * n_nodes + cols)  # distinct keys: row-major, columns sorted
         rows, cols, eids = rows[order], cols[order], eids[order]
         old = rows < self.n_nodes  # new columns come after every old one in an old row
         at = self.indptr[rows[old] + 1]
@@ -377,6 +378,9 @@ class AttachedSearch:
         self.n, self.n_goals = base.n_nodes, n_goals
         self.sources = np.concatenate((np.arange(self.n, self.n + n_goals), np.asarray(goal_nodes, dtype=np.int64)))
         self._coarse_done = np.zeros(len(base.pairs), dtype=bool)
+        self._t_coarse_done = np.zeros(len(temp.tail), dtype=bool)
+        self._searched: sp.csr_matrix | None = None
+        self._goal_rows = np.zeros(0, dtype=np.int64)
 
     def run(self, max_searches: int, deadline: Deadline, screen_around: bool = True) -> np.ndarray | None:
         """The certified node path (query numbering, start first), or ``None`` when no path is
@@ -396,16 +400,23 @@ class AttachedSearch:
         return None
 
     def _matrix(self) -> sp.csr_matrix:
-        """The roadmap's matrix with a row per goal holding its live attachments (outgoing only)."""
+        """The roadmap's matrix with a row per goal holding its attachments (outgoing only; an
+        invalid one weighs ``inf``): built once, its weights re-synchronised on every call."""
         t, n, g = self.temp, self.n, self.n_goals
-        pick = np.flatnonzero((t.tail < n) & (t.status != INVALID))
-        rows = t.head[pick] - n - 1
-        order = np.argsort(rows, kind="stable")
-        pick, rows = pick[order], rows[order]
         m = self.base.matrix
-        indptr = np.concatenate((m.indptr, m.indptr[-1] + np.cumsum(np.bincount(rows, minlength=g))))
-        return sp.csr_matrix((np.concatenate((m.data, t.weight[pick])), np.concatenate((m.indices, t.tail[pick])),
-                              indptr), shape=(n + g, n + g))
+        if self._searched is None:
+            pick = np.flatnonzero(t.tail < n)
+            rows = t.head[pick] - n - 1
+            order = np.argsort(rows, kind="stable")
+            self._goal_rows, rows = pick[order], rows[order]
+            indptr = np.concatenate((m.indptr, m.indptr[-1] + np.cumsum(np.bincount(rows, minlength=g))))
+            self._searched = sp.csr_matrix((np.concatenate((m.data, t.weight[self._goal_rows])),
+                                            np.concatenate((m.indices, t.tail[self._goal_rows])), indptr),
+                                           shape=(n + g, n + g))
+        data, pick = self._searched.data, self._goal_rows
+        np.copyto(data[: len(m.data)], m.data)
+        data[len(m.data):] = np.where(t.status[pick] == INVALID, np.inf, t.weight[pick])
+        return self._searched
 
     def _candidate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The shortest path through live edges: query nodes, its roadmap part, its temporary edges."""
@@ -448,18 +459,20 @@ class AttachedSearch:
         if around is not None:
             near, near_fwd = base.edges_at(around)
             r_edges, r_fwd = np.concatenate((edges, near)), np.concatenate((forward, near_fwd))
-            t_ids = np.flatnonzero((t.tail == self.n) | (t.head == goal))
+            t_ids = np.flatnonzero((t.tail == self.n) | (t.head == goal))  # holds temp_ids
         r_edges, first = np.unique(r_edges, return_index=True)
         r_fwd = r_fwd[first]
         r_pick, t_pick = base.status[r_edges] == UNKNOWN, t.status[t_ids] == UNKNOWN
-        coarse = np.zeros(len(r_edges), dtype=bool)
+        coarse, t_coarse = np.zeros(len(r_edges), dtype=bool), np.zeros(len(t_ids), dtype=bool)
         if self.tests.coarse:  # next to the path: a few states, once per search
-            coarse = ~np.isin(r_edges, edges)
+            coarse, t_coarse = ~np.isin(r_edges, edges), ~np.isin(t_ids, temp_ids)
             r_pick &= ~(coarse & self._coarse_done[r_edges])
-        r_edges, r_fwd, coarse, t_ids = r_edges[r_pick], r_fwd[r_pick], coarse[r_pick], t_ids[t_pick]
+            t_pick &= ~(t_coarse & self._t_coarse_done[t_ids])
+        r_edges, r_fwd, coarse = r_edges[r_pick], r_fwd[r_pick], coarse[r_pick]
+        t_ids, t_coarse = t_ids[t_pick], t_coarse[t_pick]
         if len(r_edges) + len(t_ids):
             a, b = self._ends(r_edges, r_fwd, t_ids)
-            mask = np.concatenate((coarse, np.zeros(len(t_ids), dtype=bool)))
+            mask = np.concatenate((coarse, t_coarse))
             ok = self.tests.screen(a, b, coarse=mask) if self.tests.coarse else self.tests.screen(a, b)
             self.stats.edges_screened += len(ok)
             self.stats.edges_invalid += int((~ok).sum())
@@ -467,7 +480,9 @@ class AttachedSearch:
             base.status[r_edges[r_ok & ~coarse]] = SCREENED
             self._coarse_done[r_edges[coarse]] = True
             base.invalidate(r_edges[~r_ok])
-            t.status[t_ids] = np.where(t_ok, SCREENED, INVALID)
+            self._t_coarse_done[t_ids[t_coarse]] = True
+            t.status[t_ids[~t_ok]] = INVALID
+            t.status[t_ids[t_ok & ~t_coarse]] = SCREENED
         return not ((base.status[edges] == INVALID).any() or (t.status[temp_ids] == INVALID).any())
 
     def _certify(self, edges: np.ndarray, forward: np.ndarray, temp_ids: np.ndarray) -> bool:

@@ -33,6 +33,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
 
 from planner.core.arm import Arm, wrap_angle
 from planner.core.budget import Deadline
@@ -80,6 +82,8 @@ SMALL_CERTIFY_STATES = 128
 #: A query of at most this many configurations (the start and one goal: a leg) screens its
 #: temporary edges whole when it attaches them, in one call; larger ones check their midpoints.
 FULL_SCREEN_CONFIGS = 2
+#: No limit on the screen states of a motion (see :meth:`Roadmap._screen_limited`).
+UNLIMITED = np.iinfo(np.int64).max
 #: Parts of a roadmap's signature, each hashed separately so a refusal names what changed.
 SIGNATURE_PARTS = ("arm", "world", "metric", "motion")
 #: Arrays every roadmap file holds, with their dtype kinds.
@@ -269,14 +273,14 @@ class Roadmap:
         o = self.options
         sampler = NodeSampler(self.space, self.problem.validity, self.rng, deadline)
         count = {name: round(getattr(o, name) * scale) for name in ("samples", "focus", "gaussian", "bridge")}
-        new = [sampler.uniform(count["samples"], count["samples"] * o.max_draws)]
+        wanted = [sampler.uniform_wanted(count["samples"], count["samples"] * o.max_draws)]
         if count["focus"] and focus is not None and len(focus):
-            new.append(sampler.around(focus, count["focus"], o.focus_std, count["focus"] * o.max_draws))
+            wanted.append(sampler.around_wanted(focus, count["focus"], o.focus_std, count["focus"] * o.max_draws))
         if count["gaussian"]:
-            new.append(sampler.gaussian(count["gaussian"], o.gaussian_std, count["gaussian"] * o.max_draws))
+            wanted.append(sampler.gaussian_wanted(count["gaussian"], o.gaussian_std, count["gaussian"] * o.max_draws))
         if count["bridge"]:
-            new.append(sampler.bridge(count["bridge"], o.bridge_std, count["bridge"] * o.max_draws))
-        added = np.vstack(new)
+            wanted.append(sampler.bridge_wanted(count["bridge"], o.bridge_std, count["bridge"] * o.max_draws))
+        added = np.vstack(sampler.collect(*wanted))  # one validity call per round for all samplers
         first = len(self.nodes)
         self.nodes = np.vstack((self.nodes, added))
         self.batches += 1
@@ -420,6 +424,13 @@ class Roadmap:
         ``screen_resolution`` of the displacement bound (midpoints first unless every edge's
         midpoint was checked when it was made), one validity call per stage: ``(M,)``. Motions
         of the mask ``coarse`` get at most ``options.coarse_points`` evenly spaced states."""
+        if coarse is None:
+            return self._screen_limited(a, b, None)
+        return self._screen_limited(a, b, np.where(coarse, self.options.coarse_points, UNLIMITED))
+
+    def _screen_limited(self, a: np.ndarray, b: np.ndarray, limit: np.ndarray | None) -> np.ndarray:
+        """:meth:`_screen_motions` with at most ``limit[k]`` evenly spaced states of motion ``k``
+        (``(M,)``; ``None``: no limit)."""
         motion, validity, space = self.problem.motion, self.problem.validity, self.space
         resolution = self.options.screen_resolution or self.problem.motion_options.resolution
         ok = ~folds(self.problem.arm, a, b)
@@ -428,8 +439,8 @@ class Roadmap:
             ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
         live = np.flatnonzero(ok)
         m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
-        if coarse is not None:
-            m = np.where(coarse[live], np.minimum(m, self.options.coarse_points), m)
+        if limit is not None:
+            m = np.minimum(m, limit[live])
         owner = np.repeat(live, m)
         if len(owner):
             first = np.concatenate(([0], np.cumsum(m)[:-1]))
@@ -505,12 +516,13 @@ class Roadmap:
         keep = np.isfinite(weight)
         tail, head, weight = tail[keep], head[keep], np.maximum(weight[keep], MIN_WEIGHT)
         states = np.vstack((self.nodes, configs))
-        if m <= FULL_SCREEN_CONFIGS:  # few edges: the whole screen now, in the one call
-            ok = self._screen_motions(states[tail], states[head])
-            status = np.where(ok, SCREENED, INVALID).astype(np.int8)
-        else:
-            status = np.full(len(tail), UNKNOWN, dtype=np.int8)
-            status[self._eager_invalid(states[tail], states[head])] = INVALID
+        # a leg's few edges get the whole screen now; with many goals, the direct motions (long,
+        # and in clutter nearly always blocked) the coarse screen, the others the eager states
+        full = m <= FULL_SCREEN_CONFIGS
+        o = self.options
+        limit = np.where(full, UNLIMITED, np.where(head > n, max(o.coarse_points, o.eager_points), o.eager_points))
+        ok = self._screen_limited(states[tail], states[head], limit)
+        status = np.where(ok, SCREENED if full else UNKNOWN, INVALID).astype(np.int8)
         return Attachment(tail=tail, head=head, weight=weight, status=status)
 
     def _count(self, stats: LazyStats) -> None:
@@ -574,13 +586,16 @@ class Roadmap:
             as a position in that array (``-1`` for the root).
         """
         keep = np.isin(self.status, CERTIFIED)
-        graph = LazyGraph(len(self.nodes), self.pairs[keep], self.weight[keep], self.status[keep].copy())
-        dist, pred = graph.trees(np.array([root]))
-        reached = np.flatnonzero(np.isfinite(dist[0]))
-        order = reached[np.argsort(dist[0, reached], kind="stable")]
-        position = np.full(len(self.nodes), -1, dtype=np.int64)
+        n, (i, j) = len(self.nodes), self.pairs[keep].T
+        matrix = sp.csr_matrix((np.concatenate((self.weight[keep], self.weight[keep])),
+                                (np.concatenate((i, j)), np.concatenate((j, i)))), shape=(n, n))
+        matrix.sort_indices()  # columns in order, as in the search graphs
+        dist, pred = dijkstra(matrix, directed=True, indices=root, return_predecessors=True)
+        reached = np.flatnonzero(np.isfinite(dist))
+        order = reached[np.argsort(dist[reached], kind="stable")]
+        position = np.full(n, -1, dtype=np.int64)
         position[order] = np.arange(len(order))
-        parents = np.where(pred[0, order] >= 0, position[np.maximum(pred[0, order], 0)], -1)
+        parents = np.where(pred[order] >= 0, position[np.maximum(pred[order], 0)], -1)
         return order, parents
 
     @property
