@@ -22,14 +22,18 @@ for the measured recall). Distances, and so edge weights, are always the true me
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from planner.core.arm import Arm
 from planner.core.metrics import Metric, joint_delta
 
-#: Candidates asked of the k-d tree per wanted neighbour before the exact re-ranking.
-CANDIDATE_FACTOR = 2
+#: Candidates asked of the k-d tree per wanted neighbour before the exact re-ranking (1.5: a
+#: recall of about 0.94 of the true 10 nearest among 250 nodes of cluttered_motion, against 0.98
+#: with 2, for a quarter less tree time).
+CANDIDATE_FACTOR = 1.5
 
 
 class MetricKeys:
@@ -126,7 +130,7 @@ class NeighbourIndex:
         if k <= 0 or self.tree is None:
             return np.zeros((len(q), 0), dtype=np.int64), np.zeros((len(q), 0))
         keys = self.metric_keys.keys(q) if self_rows is None else self.keys[self_rows]
-        kc = min(len(self), k * CANDIDATE_FACTOR + n_excl)
+        kc = min(len(self), math.ceil(k * CANDIDATE_FACTOR) + n_excl)
         _, idx = self.tree.query(keys, k=kc)
         idx = idx.reshape(len(q), kc).astype(np.int64)
         d = self.distances(q, keys, idx)

@@ -23,6 +23,7 @@ not a roadmap or that was built for another arm, world, metric or motion checker
 from __future__ import annotations
 
 import hashlib
+import heapq
 import json
 import logging
 import math
@@ -38,7 +39,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from planner.core.arm import Arm, wrap_angle
 from planner.core.budget import Deadline
-from planner.core.metrics import Metric, joint_delta
+from planner.core.metrics import Metric, joint_delta, normalise
 from planner.core.motion_check import MotionChecker, MotionOptions
 from planner.core.problem import Problem
 from planner.files.atomic import atomic_output
@@ -82,6 +83,8 @@ SMALL_CERTIFY_STATES = 128
 #: A query of at most this many configurations (the start and one goal: a leg) screens its
 #: temporary edges whole when it attaches them, in one call; larger ones check their midpoints.
 FULL_SCREEN_CONFIGS = 2
+#: :meth:`Roadmap.certified_tree` runs Dijkstra in plain Python up to this many certified edges.
+SMALL_TREE_EDGES = 64
 #: No limit on the screen states of a motion (see :meth:`Roadmap._screen_limited`).
 UNLIMITED = np.iinfo(np.int64).max
 #: Parts of a roadmap's signature, each hashed separately so a refusal names what changed.
@@ -240,6 +243,7 @@ class Roadmap:
         self.weight = np.zeros(0)
         self.status = np.zeros(0, dtype=np.int8)
         self.index = NeighbourIndex(self.metric_keys, self.nodes)
+        self._lever = problem.arm.lever_arms  # the motion checker's displacement bound
         #: Growth batches so far.
         self.batches = 0
         #: Work of all queries so far.
@@ -430,15 +434,17 @@ class Roadmap:
 
     def _screen_limited(self, a: np.ndarray, b: np.ndarray, limit: np.ndarray | None) -> np.ndarray:
         """:meth:`_screen_motions` with at most ``limit[k]`` evenly spaced states of motion ``k``
-        (``(M,)``; ``None``: no limit)."""
-        motion, validity, space = self.problem.motion, self.problem.validity, self.space
+        (``(M,)``; ``None``: no limit). The joint motions are computed once for every stage (the
+        same numbers as :func:`~planner.core.metrics.interpolate` and the motion checker's bound)."""
+        validity, arm = self.problem.validity, self.problem.arm
         resolution = self.options.screen_resolution or self.problem.motion_options.resolution
-        ok = ~folds(self.problem.arm, a, b)
+        delta = joint_delta(arm, a, b)
+        ok = ~folds(arm, a, b, delta)
         mid = np.flatnonzero(ok)
         if len(mid) and not self.options.eager_points:
-            ok[mid] = validity.is_valid(space.interpolate(a[mid], b[mid], 0.5))
+            ok[mid] = validity.is_valid(normalise(arm, a[mid] + 0.5 * delta[mid]))
         live = np.flatnonzero(ok)
-        m = np.maximum(np.ceil(motion.displacement_bound(a[live], b[live]) / resolution).astype(np.int64) - 1, 0)
+        m = np.maximum(np.ceil(np.abs(delta[live]) @ self._lever / resolution).astype(np.int64) - 1, 0)
         if limit is not None:
             m = np.minimum(m, limit[live])
         owner = np.repeat(live, m)
@@ -446,7 +452,8 @@ class Roadmap:
             first = np.concatenate(([0], np.cumsum(m)[:-1]))
             local = np.arange(len(owner)) - np.repeat(first, m)
             t = (local + 1) / (np.repeat(m, m) + 1)
-            np.logical_and.at(ok, owner, validity.is_valid(space.interpolate(a[owner], b[owner], t)))
+            states = normalise(arm, a[owner] + t[:, None] * delta[owner])
+            np.logical_and.at(ok, owner, validity.is_valid(states))
         return ok
 
     def learn(self, graph: LazyGraph) -> None:
@@ -585,7 +592,30 @@ class Roadmap:
             The reached node indices ``(V,)`` (``root`` first, by distance) and each one's parent
             as a position in that array (``-1`` for the root).
         """
-        keep = np.isin(self.status, CERTIFIED)
+        keep = np.flatnonzero(np.isin(self.status, CERTIFIED))
+        if len(keep) > SMALL_TREE_EDGES:
+            return self._certified_tree_scipy(root, keep)
+        # few certified edges (a query's path or two): Dijkstra in plain Python
+        adjacent: dict[int, list[tuple[int, float]]] = {}
+        for (u, v), w in zip(self.pairs[keep].tolist(), self.weight[keep].tolist()):
+            adjacent.setdefault(u, []).append((v, w))
+            adjacent.setdefault(v, []).append((u, w))
+        dist, pred, heap = {root: 0.0}, {root: -1}, [(0.0, root)]
+        while heap:
+            d, u = heapq.heappop(heap)
+            if d > dist[u]:
+                continue
+            for v, w in adjacent.get(u, ()):
+                if d + w < dist.get(v, math.inf):
+                    dist[v], pred[v] = d + w, u
+                    heapq.heappush(heap, (d + w, v))
+        order = sorted(dist, key=lambda u: (dist[u], u))  # by distance, ties by index
+        position = {u: k for k, u in enumerate(order)}
+        return (np.array(order, dtype=np.int64),
+                np.array([position[pred[u]] if pred[u] >= 0 else -1 for u in order], dtype=np.int64))
+
+    def _certified_tree_scipy(self, root: int, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`certified_tree` over the certified edges ``keep`` with ``csgraph``."""
         n, (i, j) = len(self.nodes), self.pairs[keep].T
         matrix = sp.csr_matrix((np.concatenate((self.weight[keep], self.weight[keep])),
                                 (np.concatenate((i, j)), np.concatenate((j, i)))), shape=(n, n))
@@ -616,16 +646,17 @@ def _certified_costs(graph: LazyGraph, nodes: np.ndarray, cost: np.ndarray, pred
     return out
 
 
-def folds(arm: Arm, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def folds(arm: Arm, a: np.ndarray, b: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
     """Whether the motions ``a -> b`` turn a relative joint (1..n-1) through +-pi: ``(M,)``.
 
     Two adjacent links then fold onto each other, so the motion checker rejects the motion
     (the same test as :class:`planner.core.motion_check.MotionChecker`); exact and cheap.
+    ``delta``: the joint motions ``joint_delta(arm, a, b)`` when already known.
     """
     if a.shape[1] < 2:
         return np.zeros(len(a), dtype=bool)
     start = wrap_angle(a[:, 1:])
-    end = start + joint_delta(arm, a, b)[:, 1:]
+    end = start + (joint_delta(arm, a, b) if delta is None else delta)[:, 1:]
     return ((end >= math.pi) | (end <= -math.pi) | (start == -math.pi)).any(axis=1)
 
 
@@ -633,11 +664,13 @@ def eager_invalid(problem: Problem, space: JointSpace, a: np.ndarray, b: np.ndar
     """Which motions ``a -> b`` ``(E, n)`` are invalid for sure by the cheap checks made when an
     edge is made: folding (:func:`folds`), or an invalid state among ``points`` evenly spaced
     interior states (one validity call): ``(E,)``."""
-    bad = folds(problem.arm, a, b)
+    delta = joint_delta(problem.arm, a, b)
+    bad = folds(problem.arm, a, b, delta)
     live = np.flatnonzero(~bad)
     if points and len(live):
         t = np.arange(1, points + 1) / (points + 1)
-        states = space.interpolate(a[live, None, :], b[live, None, :], t[None, :])
+        # the states of space.interpolate(a, b, t), from the motions computed once
+        states = normalise(problem.arm, a[live, None, :] + t[None, :, None] * delta[live, None, :])
         ok = problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points).all(axis=1)
         bad[live[~ok]] = True
     return bad
