@@ -106,6 +106,9 @@ class RoadmapLegs:
         if not 0.0 <= blend <= 1.0:
             raise ValueError(f"blend must be a fraction in [0, 1], got {blend}")
         self.blend = blend
+        #: Every leg is a shortest path of the roadmap, whose costs price it (with ``blend < 1``
+        #: as the same estimate the routing chose it by).
+        self.prices_planned_legs = True
         self.nodes = np.zeros((0, problem.arm.n_joints))
         self._index = ConfigIds()
         self._rows: list[np.ndarray] = []
@@ -123,13 +126,13 @@ class RoadmapLegs:
 
     @property
     def searched(self) -> int:
-        """Legs the fallback planner found by a search (its counter, when it keeps one)."""
-        return getattr(self.fallback, "searched", 0)
+        """Legs the fallback planner found by a search (its counter)."""
+        return self.fallback.searched
 
     @property
     def time_capped(self) -> int:
-        """Fallback searches stopped by a time cap (its counter, when it keeps one)."""
-        return getattr(self.fallback, "time_capped", 0)
+        """Fallback searches stopped by a time cap (its counter)."""
+        return self.fallback.time_capped
 
     # ------------------------------------------------------------------ nodes and edges
     def node_ids(self, configs: np.ndarray) -> np.ndarray:
@@ -242,9 +245,9 @@ class RoadmapLegs:
                 pieces.append((bridge if u < v else bridge[::-1])[1:])
         return np.vstack(pieces)
 
-    def add_path(self, path: np.ndarray) -> None:
+    def add_path(self, path: np.ndarray) -> bool:
         """Make a valid path's waypoints nodes and its motions edges (the caller vouches for them:
-        every motion certified), so shortest paths can follow it."""
+        every motion certified), so shortest paths can follow it; returns ``True``."""
         ids = self.node_ids(path)
         pairs = np.unique(np.sort(np.stack((ids[:-1], ids[1:]), axis=1), axis=1), axis=0)  # a motion once
         src, dst = pairs[:, 0], pairs[:, 1]
@@ -253,6 +256,7 @@ class RoadmapLegs:
         new = (src != dst) & ~known  # an edge twice would sum its weights
         arm, metric = self.problem.arm, self.problem.cost_metric
         self._edges(src[new], dst[new], distance(arm, self.nodes[src[new]], self.nodes[dst[new]], metric))
+        return True
 
     # ------------------------------------------------------------------ the protocol
     def costs(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:

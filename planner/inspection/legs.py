@@ -19,6 +19,16 @@ the default without touching the cover or the routing:
     problem's cost metric (symmetric in its two arguments, ``>= 0``, finite or ``inf`` for
     "known not to connect"). Routing calls it with a few tour nodes against thousands of
     candidates, so it must be batch-vectorised.
+``add_path(path)``
+    Take a valid path (every motion certified: the tour's best path) in as known legs, so
+    later estimates and legs can follow it; returns whether the planner keeps such paths (a
+    roadmap does; :class:`DirectOrConnect` does not).
+``prices_planned_legs``
+    Whether ``costs`` already prices every leg ``connect`` and ``quick`` returned at its true
+    cost (a roadmap whose every leg is a shortest path); otherwise the tour overrides the
+    estimates of the legs it has planned with their true costs.
+``searched``, ``time_capped``
+    Counters: legs found by a search, and searches a time cap stopped.
 
 :class:`DirectOrConnect` is the default: the straight-line distance in the problem's metric as
 the estimate; the direct motion when it is valid, else the cheapest valid detour through one
@@ -64,6 +74,14 @@ class LegPlanner(Protocol):
     def costs(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Estimated costs ``(k, m)`` from ``sources`` ``(k, n)`` to ``targets`` ``(m, n)``."""
         ...
+
+    def add_path(self, path: np.ndarray) -> bool:
+        """Take a valid path ``(N, n)`` in as known legs; returns whether the planner kept it."""
+        ...
+
+    prices_planned_legs: bool
+    searched: int
+    time_capped: int
 
 
 @dataclass(frozen=True)
@@ -124,10 +142,17 @@ class DirectOrConnect:
         that failed, RRT-Connect runs stopped by a time cap rather than by their iteration count.
     """
 
+    #: Its estimates are straight lines: the tour prices the legs it planned itself.
+    prices_planned_legs = False
+
     def __init__(self, problem: Problem, options: LegOptions, rng: np.random.Generator) -> None:
         self.problem, self.options, self.rng = problem, options, rng
         self.space = JointSpace(problem.arm)
         self.direct = self.via = self.searched = self.failed = self.time_capped = 0
+
+    def add_path(self, path: np.ndarray) -> bool:
+        """Nothing to keep (every estimate is a straight line): returns ``False``."""
+        return False
 
     def costs(self, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Straight-line distances ``(k, m)`` in the problem's cost metric."""

@@ -206,6 +206,9 @@ class PrmLegs:
         self._matrix: sp.csr_matrix | None = None
         self.stats = LazyStats()
         self.direct = self.quick_joined = self.searched = self.grown = self.failed = self.time_capped = 0
+        #: Its estimates are roadmap lengths, not the shortcut legs it returns: the tour prices
+        #: the legs it planned itself.
+        self.prices_planned_legs = False
 
     # ------------------------------------------------------------------ the roadmap
     @property
@@ -313,14 +316,16 @@ class PrmLegs:
             self._lk_status = np.concatenate((self._lk_status, np.full(len(new), VALID_FORWARD, dtype=np.int8)))
             self._changed()
 
-    def add_path(self, path: np.ndarray) -> None:
+    def add_path(self, path: np.ndarray) -> bool:
         """Take the motions of a valid path (e.g. the tour's best path, certified) in as known
-        legs: its waypoints become configurations, its motions links and known leg costs."""
+        legs: its waypoints become configurations, its motions links and known leg costs;
+        returns ``True``."""
         path = np.atleast_2d(np.asarray(path, dtype=float))
         ids = self.ids(path)
         keep = ids[:-1] != ids[1:]
         line = distance(self.problem.arm, path[:-1][keep], path[1:][keep], self.problem.cost_metric)
         self._note_direct(ids[:-1][keep], ids[1:][keep], np.ones(int(keep.sum()), dtype=bool), np.atleast_1d(line))
+        return True
 
     def _hub_matrix(self) -> sp.csr_matrix:
         """The roadmap's edges, every attach edge and every link not known to be invalid, both

@@ -623,7 +623,7 @@ class _TourRun:
         the leg planner's with the true costs of the legs already planned."""
         configs = self.pool.configs
         m = self.legs.costs(configs[rows], configs[cols])
-        if not isinstance(self.legs, RoadmapLegs):  # a roadmap knows its legs (every one an edge)
+        if not self.legs.prices_planned_legs:
             m = self.cache.override(m, rows, cols)
         bad = ~np.isfinite(m)
         if bad.any():  # no known way: the straight line, penalised (the route may still need it)
@@ -793,13 +793,11 @@ class _TourRun:
 
     def _adopt(self, path: np.ndarray, views: np.ndarray) -> list[int]:
         """The route through the best path's own waypoints (pool indices, the start first; ``views``
-        ``(N, P)`` is what each sees), which join the pool; a leg planner with an ``add_path``
-        method (a roadmap) also takes the path's motions as edges, so the next routing starts from
-        this path at its true cost. Without one, the route the path was made from."""
-        add_path = getattr(self.legs, "add_path", None)
-        if add_path is None:
+        ``(N, P)`` is what each sees), which join the pool, when the leg planner keeps the path's
+        motions as known legs (``add_path``: a roadmap), so the next routing starts from this path
+        at its true cost; otherwise the route the path was made from."""
+        if not self.legs.add_path(path):
             return self.route
-        add_path(path)
         ids = self.pool.indices(path, views)
         route = [0]
         for i in ids[1:]:
@@ -832,12 +830,12 @@ class _TourRun:
         legs = self.legs
         extra = {"first_solution_s": self.best.first_solution_s, "raw_cost": self.best.raw_cost,
                  "candidates": len(self.pool), "connections": self.connections,
-                 "rrt_connections": getattr(legs, "searched", None), "viewpoint_solves": self.ik_solves,
+                 "rrt_connections": legs.searched, "viewpoint_solves": self.ik_solves,
                  "route": self.options.route.value, "route_viewpoints": len(self.route) - 1,
                  "legs": None if self.leg_mode is None else self.leg_mode.value,
                  "unseeable_points": unseeable, "target_coverage": self.target_frac,
                  "progress": self.log.to_list()}
-        if self.time_hit or getattr(legs, "time_capped", 0):
+        if self.time_hit or legs.time_capped:
             extra["budget_hit"] = "time"
         return build_result(
             self.problem, PLANNER_NAME, _jsonable(self.options), status=status, reason=reason,

@@ -74,6 +74,21 @@ class _CancelAfter:
     def quick(self, sources, targets):
         return self.inner.quick(sources, targets)
 
+    def add_path(self, path):
+        return self.inner.add_path(path)
+
+    @property
+    def prices_planned_legs(self):
+        return self.inner.prices_planned_legs
+
+    @property
+    def searched(self):
+        return self.inner.searched
+
+    @property
+    def time_capped(self):
+        return self.inner.time_capped
+
     def connect(self, a, b, deadline):
         self.legs += 1
         if self.legs >= self.n:
