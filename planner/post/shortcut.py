@@ -262,7 +262,7 @@ def _pull_candidates(w: _WorkPath, rng: np.random.Generator, m: int) -> _Candida
     arm = w.problem.arm
     prev, here, nxt = w.q[:-2], w.q[1:-1], w.q[2:]
     to_a, to_b = joint_delta(arm, here, prev), joint_delta(arm, here, nxt)
-    direct = np.sqrt(((to_b - to_a) ** 2).sum(axis=1))
+    direct = _step_cost(w.problem, prev, nxt, w.pos[:-2], w.pos[2:])   # the problem's metric, as w.seg
     detour = np.maximum(w.seg[:-1] + w.seg[1:] - direct, 0.0)
     if detour.sum() <= MIN_GAIN:
         return None

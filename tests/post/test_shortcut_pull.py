@@ -111,3 +111,18 @@ def test_null_space_steps_keep_the_camera_pose():
                                                                                     keepdims=True))
                          - shortcut._pose(arm, q)).max()
     assert drift_null < 0.1 * drift_plain
+
+
+@pytest.mark.parametrize("metric", list(Metric))
+def test_pull_edits_never_pick_a_waypoint_without_detour(zigzag, metric):
+    """A waypoint's detour (its two motions less the direct one) is priced in the problem's
+    metric: a repeated waypoint has none in any metric, so no pull edit picks it; only the bent
+    waypoint is drawn."""
+    problem, zz = zigzag
+    problem = problem.with_cost(metric)
+    a, b, c = zz[0], zz[1], zz[4]
+    path = np.array([a, b, b, c, a])  # waypoints 1 and 2 (the repeated b) lie on their neighbours' motions
+    w = shortcut._WorkPath(problem, path)
+    cand = shortcut._pull_candidates(w, np.random.default_rng(0), 200)
+    assert cand is not None
+    assert set(cand.a.tolist()) == {2}  # interior waypoint 3 (c), between segments 2 and 3
