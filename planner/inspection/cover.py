@@ -48,14 +48,19 @@ class ViewpointPool:
     def indices(self, qs: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """Pool indices ``(k,)`` of the configurations ``qs`` ``(k, n)`` seeing ``seen`` ``(k, P)``:
         the candidate equal to it, else a new candidate when it sees something, else ``-1``."""
+        qs = np.asarray(qs, dtype=float)
         known = {c.tobytes(): i for i, c in enumerate(self.configs)}
         out = np.full(len(qs), -1, dtype=int)
-        for k, q in enumerate(np.asarray(qs, dtype=float)):
+        new_rows: list[int] = []
+        sees = seen.any(axis=1)
+        for k, q in enumerate(qs):
             key = q.tobytes()
-            if key not in known and seen[k].any():
-                self.add(q[None], seen[k : k + 1])
-                known[key] = len(self) - 1
+            if key not in known and sees[k]:
+                known[key] = len(self) + len(new_rows)
+                new_rows.append(k)
             out[k] = known.get(key, -1)
+        if new_rows:  # one append for all: every new row sees something, so all join, in order
+            self.add(qs[new_rows], seen[new_rows])
         return out
 
     def allowed(self) -> np.ndarray:
