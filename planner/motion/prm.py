@@ -61,10 +61,13 @@ class PrmOptions:
     max_iterations
         Growth rounds: roadmap batches added before giving up (a count; decides by default).
     samples
-        Valid uniform nodes per batch. The defaults (200 uniform, 50 focus, no Gaussian or bridge
+        Valid uniform nodes per batch. The defaults (200 uniform, 10 focus, no Gaussian or bridge
         nodes, doubling batches) were the fastest of the settings tried on the cluttered maps
-        and the room (``scripts/bench_prm.py``): the goal states' focus nodes already sit next
-        to the obstacles that matter, and every extra sampler costs its own validity calls.
+        and the room (``scripts/bench_prm.py``): the goal states' few focus nodes already sit next
+        to the obstacles that matter, and every extra node costs its eager edge checks. (300
+        seeds each on cluttered_motion, pocket_1 and pocket_5: 10 focus nodes instead of 50 took
+        about 10 % off the median on cluttered_motion and pocket_1; none at all took a little
+        more there but doubled the slowest runs on pocket_5.)
     gaussian
         Valid Gaussian nodes (near obstacles) per batch.
     bridge
@@ -115,7 +118,7 @@ class PrmOptions:
     samples: int = 200
     gaussian: int = 0
     bridge: int = 0
-    focus: int = 50
+    focus: int = 10
     gaussian_std: float = 0.15
     bridge_std: float = 0.5
     focus_std: float = 0.3
