@@ -452,8 +452,8 @@ class AttachedSearch:
     def _screen(self, edges: np.ndarray, forward: np.ndarray, temp_ids: np.ndarray, around: np.ndarray | None,
                 goal: int) -> bool:
         """Screen the path's unknown edges (with ``around``: also every unknown roadmap edge at those
-        nodes and every unknown temporary edge at the start and at the goal reached) in one call;
-        whether every path edge passed."""
+        nodes and every unknown temporary edge at the start and at the goal reached, coarsely with
+        ``tests.coarse``, each once per search) in one call; whether every path edge passed."""
         t, base = self.temp, self.base
         r_edges, r_fwd, t_ids = edges, forward, temp_ids
         if around is not None:

@@ -511,7 +511,9 @@ class Roadmap:
 
     def _attachment(self, configs: np.ndarray) -> Attachment:
         """The temporary edges of a query's ``configs`` (the start, then the goals): each to its
-        ``k`` nearest roadmap nodes, and the start to every goal; the eager checks applied."""
+        ``k`` nearest roadmap nodes, and the start to every goal; one screen call: a leg's (one
+        goal) whole screen, else the eager states, and ``coarse_points`` states of the direct
+        motions (so that the first search does not spend itself on a blocked direct motion)."""
         n, m = len(self.nodes), len(configs)
         idx, d = self.index.nearest(configs, self.options.neighbours)
         k = idx.shape[1]

@@ -1,10 +1,12 @@
 """Batched node samplers of a roadmap: uniform, focus, Gaussian (near obstacles) and bridge-test samples.
 
-Every sampler draws a whole batch from the one ``numpy.random.Generator`` and validates it in
-ONE :meth:`~planner.core.validity.ArmValidity.is_valid` call. Uniform draws are first screened by
-forward kinematics against the world's bounds (cheap, exact up to round-off, and only a screen:
-the validity checker decides), which on a corner-based arm rejects about nine draws in ten before
-the expensive check.
+Every sampler draws a whole batch from the one ``numpy.random.Generator``; the samplers of a
+growth batch validate their draws together, in ONE
+:meth:`~planner.core.validity.ArmValidity.is_valid` call per round (:meth:`NodeSampler.collect`).
+Uniform draws take joint 0 only over the arcs that keep joint 1 inside the world's bounds
+(:func:`first_joint_arcs`: a quarter of the turn for a corner base), which conditions the draws
+exactly, and are then screened by forward kinematics against the bounds (cheap, exact up to
+round-off, and only a screen: the validity checker decides) before the expensive check.
 
 Focus samples are Gaussian around given states (a query's start and goal states), so a goal deep
 in a pocket gets roadmap nodes next to it. Goal states of a position goal come from closed-form
