@@ -2,8 +2,8 @@
 
 :class:`RoadmapLegs` implements :class:`planner.inspection.legs.LegPlanner`. Every configuration
 that reaches :meth:`RoadmapLegs.costs` or :meth:`RoadmapLegs.quick` and is not a node yet becomes
-one: it is joined to its ``neighbours`` nearest nodes (the problem's cost metric; a KD-tree on
-the joint torus, :class:`CspaceIndex`, in ``cspace``) by the direct motions that are valid — all
+one: it is joined to its ``neighbours`` nearest nodes (the problem's cost metric,
+:class:`planner.motion.neighbours.NeighbourIndex`) by the direct motions that are valid — all
 new edges of a call checked in ONE certified motion check. A leg's cost is then its shortest-path
 length in the roadmap (``inf`` between components), or with ``blend < 1`` an estimate between
 that and the straight-line length (shortcutting later removes much of a roadmap path's detour),
@@ -25,14 +25,13 @@ import logging
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
-from scipy.spatial import cKDTree
 
-from planner.core.arm import Arm
 from planner.core.budget import Deadline
 from planner.core.config_ids import ConfigIds
-from planner.core.metrics import Metric, distance
+from planner.core.metrics import distance
 from planner.core.problem import Problem
 from planner.inspection.legs import LegPlanner
+from planner.motion.neighbours import MetricKeys, NeighbourIndex
 
 log = logging.getLogger(__name__)
 
@@ -45,36 +44,6 @@ FIRST_NODE_NEIGHBOURS = 40
 #: largest, is also tried against its this many nearest nodes of the largest component (nearest
 #: neighbours alone leave dense clusters, e.g. samples around the start, cut off).
 BRIDGE_NEIGHBOURS = 3
-
-
-class CspaceIndex:
-    """Nearest configurations in the ``cspace`` metric: a KD-tree on a torus (free joints wrap
-    with period 2 pi; a limited joint's period is more than twice its range, so it never wraps).
-
-    Parameters
-    ----------
-    arm
-        Supplies which joints are limited and their limits.
-    configs
-        The configurations ``(N, n)`` to search (radians; limited joints inside their limits).
-    """
-
-    def __init__(self, arm: Arm, configs: np.ndarray) -> None:
-        limited = arm.limited
-        span = np.where(limited, arm.upper - arm.lower, 0.0)
-        self._offset = np.where(limited, -np.where(limited, arm.lower, 0.0), np.pi)
-        self._box = np.where(limited, 2.0 * span + 1.0, 2.0 * np.pi)
-        self.tree = cKDTree(self._map(configs), boxsize=self._box)
-
-    def _map(self, qs: np.ndarray) -> np.ndarray:
-        x = np.mod(np.atleast_2d(qs) + self._offset, self._box)
-        return np.where(x >= self._box, 0.0, x)  # mod of a tiny negative rounds up to the period itself
-
-    def query(self, qs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Distances and indices ``(M, k)`` of the ``k`` nearest configurations to each of ``qs``
-        ``(M, n)`` (nearest first; ``inf`` and ``N`` where there are fewer than ``k``)."""
-        d, idx = self.tree.query(self._map(qs), k=k)
-        return d.reshape(len(d), -1), idx.reshape(len(idx), -1)
 
 
 class RoadmapLegs:
@@ -110,6 +79,7 @@ class RoadmapLegs:
         #: as the same estimate the routing chose it by).
         self.prices_planned_legs = True
         self.nodes = np.zeros((0, problem.arm.n_joints))
+        self._keys = MetricKeys(problem.arm, problem.cost_metric)
         self._index = ConfigIds()
         self._rows: list[np.ndarray] = []
         self._cols: list[np.ndarray] = []
@@ -157,17 +127,10 @@ class RoadmapLegs:
 
     def _nearest_pairs(self, new: np.ndarray, ids: np.ndarray, want: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Node pairs ``(src, dst)`` joining every new node ``ids[k]`` to its ``want[k]`` nearest
-        other nodes (a KD-tree in the ``cspace`` metric, all pairs otherwise); each pair once."""
-        arm, metric = self.problem.arm, self.problem.cost_metric
-        k = min(int(want.max()) + 1, len(self.nodes))
-        if metric is Metric.CSPACE:
-            d, near = CspaceIndex(arm, self.nodes).query(new, k)
-        else:
-            full = distance(arm, new[:, None, :], self.nodes[None, :, :], metric)
-            near = np.argsort(full, axis=1, kind="stable")[:, :k]
-            d = np.take_along_axis(full, near, axis=1)
-        other = (near != ids[:, None]) & np.isfinite(d)
-        keep = other & (np.cumsum(other, axis=1) <= want[:, None])
+        other nodes (:class:`planner.motion.neighbours.NeighbourIndex`); each pair once."""
+        near, d = NeighbourIndex(self._keys, self.nodes).nearest(new, int(want.max()), self_rows=ids)
+        k = near.shape[1]
+        keep = np.isfinite(d) & (np.arange(k)[None, :] < want[:, None])
         src, dst = np.repeat(ids, k)[keep.ravel()], near.ravel()[keep.ravel()]
         pairs = np.unique(np.stack((np.minimum(src, dst), np.maximum(src, dst)), axis=1), axis=0)
         return pairs[:, 0], pairs[:, 1]
@@ -188,14 +151,8 @@ class RoadmapLegs:
         if labels[0] == largest:
             return
         outside, inside = np.flatnonzero(labels == labels[0]), np.flatnonzero(labels == largest)
-        arm, metric = self.problem.arm, self.problem.cost_metric
-        k = min(BRIDGE_NEIGHBOURS, len(inside))
-        if metric is Metric.CSPACE:
-            near = CspaceIndex(arm, self.nodes[inside]).query(self.nodes[outside], k)[1]
-        else:
-            d = distance(arm, self.nodes[outside][:, None, :], self.nodes[inside][None, :, :], metric)
-            near = np.argsort(d, axis=1, kind="stable")[:, :k]
-        self._try_edges(np.repeat(outside, k), inside[near.ravel()])
+        near = NeighbourIndex(self._keys, self.nodes[inside]).nearest(self.nodes[outside], BRIDGE_NEIGHBOURS)[0]
+        self._try_edges(np.repeat(outside, near.shape[1]), inside[near.ravel()])
 
     def graph(self) -> csr_matrix:
         """The roadmap as a sparse symmetric-use adjacency matrix (edge weights: metric lengths)."""

@@ -57,13 +57,14 @@ from planner.core.budget import Deadline, resolve
 from planner.core.metrics import distance
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
-from planner.inspection.candidate_roadmap import CspaceIndex, RoadmapLegs
+from planner.inspection.candidate_roadmap import RoadmapLegs
 from planner.inspection.cover import ViewpointPool
 from planner.inspection.coverage import points_needed
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
 from planner.inspection.prm_legs import PrmLegOptions, PrmLegs
 from planner.inspection.routing import RouteMethod, route_cover_search, route_greedy
 from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver
+from planner.motion.neighbours import CspaceIndex
 from planner.motion.roadmap import Roadmap
 from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
 from planner.motion.space import JointSpace

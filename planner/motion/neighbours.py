@@ -9,15 +9,15 @@ Euclidean *embedding* whose distance never exceeds it (and is within a small fac
 ``ee``
     the end-effector position: the embedding distance *is* the metric;
 ``cspace``
-    ``(cos q, sin q)`` of every free joint (the chord ``2 |sin(d / 2)|`` is at most the wrapped arc
-    ``|d|``) and the plain angle of every limited joint (which never wraps).
+    no embedding needed: the tree searches the joint torus itself (:class:`CspaceIndex`: free
+    joints periodic, a limited joint in a period longer than twice its range), which is exact.
 
-:meth:`NeighbourIndex.nearest` asks the tree (``scipy.spatial.cKDTree``) for
-``CANDIDATE_FACTOR * k`` candidates by embedding distance, ranks them by the true metric and keeps
-the best ``k``: exact for ``ee``; for ``joints`` and ``cspace`` the true ``k`` nearest among the
-candidates (an exact search would need about 2^4 times more candidates in four joints, because the
-embedding can undershoot the metric by up to ``sqrt(n)``; see ``scripts/bench_prm.py --recall``
-for the measured recall). Distances, and so edge weights, are always the true metric.
+For ``joints`` and ``ee``, :meth:`NeighbourIndex.nearest` asks the tree (``scipy.spatial.cKDTree``)
+for ``CANDIDATE_FACTOR * k`` candidates by embedding distance, ranks them by the true metric and
+keeps the best ``k``: exact for ``ee``; for ``joints`` the true ``k`` nearest among the candidates
+(an exact search would need about 2^4 times more candidates in four joints, because the embedding
+can undershoot the metric by up to ``sqrt(n)``; see ``scripts/bench_prm.py --recall`` for the
+measured recall). Distances, and so edge weights, are always the true metric.
 """
 
 from __future__ import annotations
@@ -78,6 +78,36 @@ class MetricKeys:
         return np.sqrt(sq[..., 0::2] + sq[..., 1::2]).sum(axis=-1)
 
 
+class CspaceIndex:
+    """Nearest configurations in the ``cspace`` metric: a KD-tree on a torus (free joints wrap
+    with period 2 pi; a limited joint's period is more than twice its range, so it never wraps).
+
+    Parameters
+    ----------
+    arm
+        Supplies which joints are limited and their limits.
+    configs
+        The configurations ``(N, n)`` to search (radians; limited joints inside their limits).
+    """
+
+    def __init__(self, arm: Arm, configs: np.ndarray) -> None:
+        limited = arm.limited
+        span = np.where(limited, arm.upper - arm.lower, 0.0)
+        self._offset = np.where(limited, -np.where(limited, arm.lower, 0.0), np.pi)
+        self._box = np.where(limited, 2.0 * span + 1.0, 2.0 * np.pi)
+        self.tree = cKDTree(self._map(configs), boxsize=self._box)
+
+    def _map(self, qs: np.ndarray) -> np.ndarray:
+        x = np.mod(np.atleast_2d(qs) + self._offset, self._box)
+        return np.where(x >= self._box, 0.0, x)  # mod of a tiny negative rounds up to the period itself
+
+    def query(self, qs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances and indices ``(M, k)`` of the ``k`` nearest configurations to each of ``qs``
+        ``(M, n)`` (nearest first; ``inf`` and ``N`` where there are fewer than ``k``)."""
+        d, idx = self.tree.query(self._map(qs), k=k)
+        return d.reshape(len(d), -1), idx.reshape(len(idx), -1)
+
+
 class NeighbourIndex:
     """A k-d tree over fixed configurations answering k-nearest-neighbour queries.
 
@@ -92,8 +122,11 @@ class NeighbourIndex:
     def __init__(self, keys: MetricKeys, configs: np.ndarray) -> None:
         self.metric_keys = keys
         self.configs = np.asarray(configs, dtype=float)
-        self.keys = keys.keys(self.configs) if len(self.configs) else np.zeros((0, 2))
-        self.tree = cKDTree(self.keys) if len(self.configs) else None
+        #: ``cspace``: the exact torus tree (no embedding keys needed).
+        self.torus = CspaceIndex(keys.arm, self.configs) if keys.metric is Metric.CSPACE and len(self.configs) else None
+        embed = len(self.configs) and self.torus is None
+        self.keys = keys.keys(self.configs) if embed else np.zeros((0, 2))
+        self.tree = cKDTree(self.keys) if embed else None
 
     def __len__(self) -> int:
         return len(self.configs)
@@ -127,12 +160,15 @@ class NeighbourIndex:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         n_excl = 0 if self_rows is None else 1
         k = min(k, len(self) - n_excl)
-        if k <= 0 or self.tree is None:
+        if k <= 0 or (self.tree is None and self.torus is None):
             return np.zeros((len(q), 0), dtype=np.int64), np.zeros((len(q), 0))
-        keys = self.metric_keys.keys(q) if self_rows is None else self.keys[self_rows]
-        kc = min(len(self), math.ceil(k * CANDIDATE_FACTOR) + n_excl)
-        _, idx = self.tree.query(keys, k=kc)
-        idx = idx.reshape(len(q), kc).astype(np.int64)
+        if self.torus is not None:  # exact: k (and the query point itself) are enough
+            keys = q
+            idx = self.torus.query(q, k + n_excl)[1].astype(np.int64)
+        else:
+            keys = self.metric_keys.keys(q) if self_rows is None else self.keys[self_rows]
+            kc = min(len(self), math.ceil(k * CANDIDATE_FACTOR) + n_excl)
+            idx = self.tree.query(keys, k=kc)[1].reshape(len(q), kc).astype(np.int64)
         d = self.distances(q, keys, idx)
         if self_rows is not None:
             d[idx == np.asarray(self_rows)[:, None]] = np.inf

@@ -1,5 +1,5 @@
-"""The tour's candidate roadmap: KD-tree neighbours in cspace (wrapped and limited joints),
-blended leg estimates, paths adopted as edges; and the pool's index lookup."""
+"""The tour's candidate roadmap: nearest-neighbour edges, blended leg estimates, paths adopted as
+edges; and the pool's index lookup."""
 
 from __future__ import annotations
 
@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.core.arm import Arm
-from planner.core.metrics import Metric, distance
+from planner.core.metrics import distance
 from planner.files.problem_file import load_problem
-from planner.inspection.candidate_roadmap import CspaceIndex, RoadmapLegs
+from planner.inspection.candidate_roadmap import RoadmapLegs
 from planner.inspection.cover import ViewpointPool
 from planner.inspection.legs import DirectOrConnect, LegOptions
 from planner.motion.space import JointSpace
@@ -26,20 +25,6 @@ def iris():
     problem = load_problem(ROOT / "problems" / "iris_like.json")
     qs = JointSpace(problem.arm).sampler(np.random.default_rng(5)).uniform(600)
     return problem, qs[problem.validity.is_valid(qs)]
-
-
-@pytest.mark.parametrize("limits", [None, ((0.0, np.pi), None, None, (-1.0, 2.0))])
-def test_cspace_index_matches_brute_force(limits):
-    """The KD-tree's k nearest (distances and indices) are the brute-force ones in the cspace
-    metric, across the wrap of the free joints and without wrapping the limited ones."""
-    arm = Arm(links=(1.0, 1.0, 1.0, 1.0), base=(0.0, 0.0), joint_limits=limits)
-    sampler = JointSpace(arm).sampler(np.random.default_rng(0))
-    data, queries = sampler.uniform(800), sampler.uniform(60)
-    queries[:10, 1] = np.pi - 1e-3  # right at the wrap of a free joint
-    d, idx = CspaceIndex(arm, data).query(queries, K)
-    full = distance(arm, queries[:, None, :], data[None, :, :], Metric.CSPACE)
-    np.testing.assert_allclose(d, np.sort(full, axis=1)[:, :K], atol=1e-12)
-    np.testing.assert_allclose(np.take_along_axis(full, idx, axis=1), d, atol=1e-12)
 
 
 def test_roadmap_edges_join_nearest_neighbours(iris):
@@ -111,16 +96,6 @@ def test_pool_indices_find_or_add():
     assert len(pool) == 3
     np.testing.assert_array_equal(pool.configs[2], qs[1])
     np.testing.assert_array_equal(pool.seen[2], seen[1])
-
-
-def test_cspace_index_takes_angles_a_rounding_step_outside_the_box():
-    """A free joint one float below -pi, or a limited one one float below its lower limit, maps
-    into the periodic box (the tree refuses points on its upper edge) at distance ~0 of itself."""
-    arm = Arm(links=(1.0, 1.0, 1.0), base=(0.0, 0.0), joint_limits=((0.0, np.pi), None, None))
-    edge = np.array([[np.nextafter(0.0, -1.0), np.nextafter(-np.pi, -4.0), 0.5]])
-    data = np.vstack((edge, [[1.0, 1.0, 1.0]]))
-    d, idx = CspaceIndex(arm, data).query(edge, 1)
-    assert idx[0, 0] == 0 and d[0, 0] < 1e-12
 
 
 def test_a_path_repeating_a_motion_adds_its_edge_once(iris):
