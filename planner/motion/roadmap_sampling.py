@@ -224,9 +224,7 @@ class NodeSampler:
         have = drawn = 0
         while have < count and drawn < max_draws and not self.deadline.expired():
             # later chunks follow the yield so far, so that one more call usually ends it
-            guess = IK_CHUNK if drawn == 0 else (2 * drawn if have == 0 else
-                                                 math.ceil(CHUNK_MARGIN * (count - have) * drawn / have))
-            chunk = min(max(guess, MIN_CHUNK), DRAW_CHUNK, max_draws - drawn)
+            chunk = _next_chunk(count, max_draws, have, drawn, first=IK_CHUNK)
             rest = self.rng.uniform(self.space.low[2:], self.space.high[2:], size=(chunk, self.space.dimension - 2))
             self.draws += chunk
             drawn += chunk
@@ -279,16 +277,22 @@ class Wanted:
 
 
 def _chunk(wanted: Wanted, have: int, drawn: int) -> int:
-    """Raw draws of a request's next chunk: twice the need first, then what the yield so far
-    says is needed (with a margin), within the chunk limits and the request's draws left."""
-    need = wanted.count - have
+    """Raw draws of a request's next chunk (:func:`_next_chunk`)."""
+    return _next_chunk(wanted.count, wanted.max_draws, have, drawn)
+
+
+def _next_chunk(count: int, max_draws: int, have: int, drawn: int, first: int | None = None) -> int:
+    """Raw draws of the next chunk toward ``count`` states, ``have`` found in ``drawn`` draws so
+    far: ``first`` (default twice the need) first, then what the yield so far says is needed
+    (with :data:`CHUNK_MARGIN`), within the chunk limits and the ``max_draws`` left."""
+    need = count - have
     if drawn == 0:
-        guess = 2 * need
+        guess = 2 * need if first is None else first
     elif have == 0:
         guess = 2 * drawn
     else:
         guess = math.ceil(CHUNK_MARGIN * need * drawn / have)
-    return min(max(MIN_CHUNK, guess), DRAW_CHUNK, wanted.max_draws - drawn)
+    return min(max(MIN_CHUNK, guess), DRAW_CHUNK, max_draws - drawn)
 
 
 def first_joint_arcs(arm: Arm, box: tuple[float, float, float, float], low: float, high: float) -> np.ndarray:
