@@ -1,6 +1,7 @@
 """k-nearest neighbours of arm configurations under a planning metric, with a k-d tree.
 
-None of the three metrics is a Minkowski distance a k-d tree can search directly, but each has a
+``cspace`` is the Euclidean distance on the joint torus, which a k-d tree with a periodic box
+searches directly and exactly; ``joints`` and ``ee`` are no Minkowski distance, but each has a
 Euclidean *embedding* whose distance never exceeds it (and is within a small factor of it):
 
 ``joints``
