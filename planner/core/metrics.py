@@ -46,10 +46,15 @@ def interpolate(arm: Arm, a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -
 
     ``t`` broadcasts against the leading axes; free joints are wrapped to ``[-pi, pi)``.
     """
+    return along(arm, a, joint_delta(arm, a, b), t)
+
+
+def along(arm: Arm, a: np.ndarray, delta: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """:func:`interpolate` from the joint motions ``delta = joint_delta(arm, a, b)`` when they are
+    already at hand (the same numbers)."""
     a = np.asarray(a, dtype=float)
     t = np.asarray(t, dtype=float)
-    step = joint_delta(arm, a, b)
-    q = a + (t[..., None] * step if t.ndim else t * step)
+    q = a + (t[..., None] * delta if t.ndim else t * delta)
     return normalise(arm, q)
 
 

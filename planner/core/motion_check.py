@@ -75,9 +75,10 @@ class MotionChecker:
         self._lever = self.arm.lever_arms
         self.states_checked = 0
 
-    def displacement_bound(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Upper bound on how far any arm point moves from ``a`` to ``b`` (workspace units)."""
-        return np.abs(joint_delta(self.arm, a, b)) @ self._lever
+    def displacement_bound(self, a: np.ndarray, b: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
+        """Upper bound on how far any arm point moves from ``a`` to ``b`` (workspace units);
+        ``delta``: the joint motions ``joint_delta(arm, a, b)`` when already known."""
+        return np.abs(joint_delta(self.arm, a, b) if delta is None else delta) @ self._lever
 
     def motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Whether the motion from configuration ``a`` to ``b`` is collision-free."""

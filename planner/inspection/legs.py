@@ -45,6 +45,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from planner.core.budget import Deadline
+from planner.core.checks import require_counts
 from planner.core.metrics import distance
 from planner.core.problem import Goal, Problem
 from planner.core.result import Status
@@ -111,11 +112,8 @@ class LegOptions:
     via_sigma: float = 0.35
 
     def __post_init__(self) -> None:
-        for name in ("via_samples", "shortcut_rounds"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.connect_iterations < 1:
-            raise ValueError(f"connect_iterations must be >= 1, got {self.connect_iterations}")
+        require_counts(self, ("via_samples", "shortcut_rounds"), 0)
+        require_counts(self, ("connect_iterations",), 1)
         if not self.via_sigma >= 0.0:
             raise ValueError(f"via_sigma must be >= 0, got {self.via_sigma}")
         if not self.connect_time_s > 0.0:

@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from planner.core.budget import Deadline
+from planner.core.checks import require_counts
 from planner.core.config_ids import ConfigIds
 from planner.core.metrics import distance
 from planner.core.problem import Problem
@@ -142,12 +143,8 @@ class PrmLegOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "estimate", Estimate(self.estimate))
-        for name in ("attach", "connect_searches"):
-            if isinstance(getattr(self, name), bool) or getattr(self, name) < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        for name in ("quick_searches", "grow_batches", "shortcut_rounds", "eager_points"):
-            if isinstance(getattr(self, name), bool) or getattr(self, name) < 0:
-                raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
+        require_counts(self, ("attach", "connect_searches"), 1)
+        require_counts(self, ("quick_searches", "grow_batches", "shortcut_rounds", "eager_points"), 0)
         if not self.grow_scale > 0.0:
             raise ValueError(f"grow_scale must be positive, got {self.grow_scale}")
         if self.roadmap is not None and not isinstance(self.roadmap, RoadmapOptions):

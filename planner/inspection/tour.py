@@ -54,6 +54,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.core.budget import Deadline, resolve
+from planner.core.checks import require_counts
 from planner.core.metrics import distance
 from planner.core.problem import Problem
 from planner.core.result import PlanResult, Status
@@ -259,16 +260,12 @@ class TourOptions:
         object.__setattr__(self, "leg_mode", LegMode(self.leg_mode))
         if self.coverage is not None and not 0.0 < self.coverage <= 1.0:
             raise ValueError(f"coverage must be in (0, 1], got {self.coverage}")
-        for name in ("improve_rounds", "first_samples", "random_samples", "start_samples", "local_samples",
-                     "frontier_samples", "first_frontier_batches", "frontier_batches", "ik_per_round",
-                     "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds",
-                     "roadmap_smooth_rounds"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
-                     "roadmap_connect_iterations"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_counts(self, ("improve_rounds", "first_samples", "random_samples", "start_samples",
+                              "local_samples", "frontier_samples", "first_frontier_batches", "frontier_batches",
+                              "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds",
+                              "roadmap_smooth_rounds"), 0)
+        require_counts(self, ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
+                              "roadmap_connect_iterations"), 1)
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
         if not (self.local_sigma >= 0.0 and self.frontier_sigma >= 0.0):

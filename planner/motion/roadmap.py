@@ -39,7 +39,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from planner.core.arm import Arm, wrap_angle
 from planner.core.budget import Deadline
-from planner.core.metrics import Metric, joint_delta, normalise
+from planner.core.checks import require_counts
+from planner.core.metrics import Metric, along, joint_delta
 from planner.core.motion_check import MotionChecker, MotionOptions
 from planner.core.problem import Problem
 from planner.files.atomic import atomic_output
@@ -164,18 +165,12 @@ class RoadmapOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "metric", Metric(self.metric))
-        for name in ("samples", "gaussian", "bridge", "focus"):
-            if isinstance(getattr(self, name), bool) or getattr(self, name) < 0:
-                raise ValueError(f"{name} must be an integer >= 0 nodes, got {getattr(self, name)!r}")
+        require_counts(self, ("samples", "gaussian", "bridge", "focus", "eager_points"), 0)
         if self.samples + self.gaussian + self.bridge < 1:
             raise ValueError("a roadmap batch needs at least one node (samples + gaussian + bridge >= 1)")
         if not (self.certify_refine >= 1.0 and math.isfinite(self.certify_refine)):
             raise ValueError(f"certify_refine must be a finite factor >= 1, got {self.certify_refine}")
-        if isinstance(self.eager_points, bool) or self.eager_points < 0:
-            raise ValueError(f"eager_points must be an integer >= 0 states, got {self.eager_points!r}")
-        for name in ("neighbours", "max_draws", "max_searches"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        require_counts(self, ("neighbours", "max_draws", "max_searches"), 1)
         if self.screen_resolution is not None and not self.screen_resolution > 0.0:
             raise ValueError(f"screen_resolution must be positive workspace units, got {self.screen_resolution}")
         check_step(self.gaussian_std)
@@ -243,7 +238,6 @@ class Roadmap:
         self.weight = np.zeros(0)
         self.status = np.zeros(0, dtype=np.int8)
         self.index = NeighbourIndex(self.metric_keys, self.nodes)
-        self._lever = problem.arm.lever_arms  # the motion checker's displacement bound
         #: Growth batches so far.
         self.batches = 0
         #: Work of all queries so far.
@@ -434,17 +428,18 @@ class Roadmap:
 
     def _screen_limited(self, a: np.ndarray, b: np.ndarray, limit: np.ndarray | None) -> np.ndarray:
         """:meth:`_screen_motions` with at most ``limit[k]`` evenly spaced states of motion ``k``
-        (``(M,)``; ``None``: no limit). The joint motions are computed once for every stage (the
-        same numbers as :func:`~planner.core.metrics.interpolate` and the motion checker's bound)."""
+        (``(M,)``; ``None``: no limit). The joint motions are computed once for every stage
+        (:func:`~planner.core.metrics.along` and the motion checker's bound take them)."""
         validity, arm = self.problem.validity, self.problem.arm
         resolution = self.options.screen_resolution or self.problem.motion_options.resolution
         delta = joint_delta(arm, a, b)
         ok = ~folds(arm, a, b, delta)
         mid = np.flatnonzero(ok)
         if len(mid) and not self.options.eager_points:
-            ok[mid] = validity.is_valid(normalise(arm, a[mid] + 0.5 * delta[mid]))
+            ok[mid] = validity.is_valid(along(arm, a[mid], delta[mid], 0.5))
         live = np.flatnonzero(ok)
-        m = np.maximum(np.ceil(np.abs(delta[live]) @ self._lever / resolution).astype(np.int64) - 1, 0)
+        bound = self.problem.motion.displacement_bound(a[live], b[live], delta[live])
+        m = np.maximum(np.ceil(bound / resolution).astype(np.int64) - 1, 0)
         if limit is not None:
             m = np.minimum(m, limit[live])
         owner = np.repeat(live, m)
@@ -452,7 +447,7 @@ class Roadmap:
             first = np.concatenate(([0], np.cumsum(m)[:-1]))
             local = np.arange(len(owner)) - np.repeat(first, m)
             t = (local + 1) / (np.repeat(m, m) + 1)
-            states = normalise(arm, a[owner] + t[:, None] * delta[owner])
+            states = along(arm, a[owner], delta[owner], t)
             np.logical_and.at(ok, owner, validity.is_valid(states))
         return ok
 
@@ -671,8 +666,7 @@ def eager_invalid(problem: Problem, space: JointSpace, a: np.ndarray, b: np.ndar
     live = np.flatnonzero(~bad)
     if points and len(live):
         t = np.arange(1, points + 1) / (points + 1)
-        # the states of space.interpolate(a, b, t), from the motions computed once
-        states = normalise(problem.arm, a[live, None, :] + t[None, :, None] * delta[live, None, :])
+        states = along(problem.arm, a[live, None, :], delta[live, None, :], t[None, :])
         ok = problem.validity.is_valid(states.reshape(-1, a.shape[1])).reshape(len(live), points).all(axis=1)
         bad[live[~ok]] = True
     return bad
