@@ -12,7 +12,8 @@ with the reason. Runners know nothing about planning (see :mod:`planner.app.expe
   only here, and only when this runner starts.
 
 Failures: a run whose worker process dies is run once more (:data:`ATTEMPTS` in all), then
-reported as :class:`Failed`; a run that raises is :class:`Failed` at once. A :class:`Stop`
+reported as :class:`Failed` (in the local pool, a run merely in flight beside a dying one is re-run
+alone, not failed with it); a run that raises is :class:`Failed` at once. A :class:`Stop`
 (set by a signal handler) makes :meth:`Runner.map` cancel what has not finished and return;
 finished outcomes have been yielded already.
 """
@@ -41,7 +42,7 @@ log = logging.getLogger(__name__)
 SINGLE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: How often a waiting runner looks at its :class:`Stop` (seconds).
 POLL_S = 0.2
-#: Times a run is started before a dying worker makes it :class:`Failed`.
+#: Worker deaths while a run is in flight that make it :class:`Failed`.
 ATTEMPTS = 2
 #: Prefix of a ``--scheduler`` value asking for a local Dask cluster (``local:N``).
 LOCAL_PREFIX = "local:"
@@ -170,9 +171,11 @@ class SequentialRunner(Runner):
 class PoolRunner(Runner):
     """``workers`` spawned local processes, one run each at a time.
 
-    At most ``workers`` runs are in flight, so when a worker process dies (the pool then breaks)
-    the runs it may have been running are exactly those in flight; each is charged one attempt
-    and re-run in a fresh pool, and after :data:`ATTEMPTS` it is :class:`Failed`.
+    At most ``workers`` runs are in flight. When a worker process dies the whole pool breaks and
+    every run in flight is lost, but which of them killed it is unknown: each is charged one
+    death and becomes a *suspect*. Suspects are re-run in a fresh pool one at a time, alone, so a
+    second death is the run's own; a run is :class:`Failed` after :data:`ATTEMPTS` deaths, and an
+    innocent run that was merely in flight beside a dying one is not failed with it.
     """
 
     def __init__(self, workers: int) -> None:
@@ -220,17 +223,15 @@ class PoolRunner(Runner):
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
             stop: Stop | None = None) -> Iterator[tuple[int, Any]]:
         pending = deque(range(len(items)))
-        attempts = [0] * len(items)
+        suspects: deque[int] = deque()
+        deaths = [0] * len(items)
         inflight: dict[Future, int] = {}
         pool = self._pool or self._start()
         try:
-            while pending or inflight:
+            while pending or suspects or inflight:
                 if stop is not None and stop.requested:
                     return
-                while pending and len(inflight) < self.n:
-                    i = pending.popleft()
-                    attempts[i] += 1
-                    inflight[pool.submit(fn, items[i])] = i
+                self._submit(pool, fn, items, pending, suspects, inflight)
                 done, _ = wait(inflight, timeout=POLL_S, return_when=FIRST_COMPLETED)
                 broken = []
                 for fut in done:
@@ -247,14 +248,27 @@ class PoolRunner(Runner):
                     log.warning("a worker process died; %d run(s) in flight are run again", len(broken))
                     self.close()
                     pool = self._start()
-                    for i in sorted(broken, reverse=True):
-                        if attempts[i] >= ATTEMPTS:
-                            yield i, Failed(f"its worker process died {attempts[i]} times while running it")
+                    for i in sorted(broken):
+                        deaths[i] += 1
+                        if deaths[i] >= ATTEMPTS:
+                            yield i, Failed(f"its worker process died {deaths[i]} times while running it")
                         else:
-                            pending.appendleft(i)
+                            suspects.append(i)
         finally:
             if inflight:
                 self.close()
+
+    def _submit(self, pool: ProcessPoolExecutor, fn: Callable[[Any], Any], items: Sequence[Any],
+                pending: deque[int], suspects: deque[int], inflight: dict[Future, int]) -> None:
+        """Fill the pool: a suspect only alone (once nothing else runs), otherwise up to ``workers`` runs."""
+        if suspects:
+            if not inflight:
+                i = suspects.popleft()
+                inflight[pool.submit(fn, items[i])] = i
+            return
+        while pending and len(inflight) < self.n:
+            i = pending.popleft()
+            inflight[pool.submit(fn, items[i])] = i
 
 
 class DaskRunner(Runner):

@@ -45,6 +45,19 @@ def killer_planner(problem: Problem, kind: str, options: dict[str, Any], seed: i
     return slow_planner(problem, kind, options, seed)
 
 
+def overlapping_killer(problem: Problem, kind: str, options: dict[str, Any], seed: int) -> PlanResult:
+    """:func:`killer_planner`, but seeds 0 and :data:`KILLER_SEED` first meet: each marks a file
+    in ``options["flags"]`` and waits (up to 30 s) for the other's, so both are running at once."""
+    flags = Path(options["flags"])
+    if seed in (0, KILLER_SEED):
+        (flags / str(seed)).touch()
+        other = flags / str(KILLER_SEED - seed)
+        deadline = time.monotonic() + 30.0
+        while not other.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+    return killer_planner(problem, kind, options, seed)
+
+
 @pytest.fixture(scope="module")
 def cluster() -> DaskRunner:
     with DaskRunner("local:2") as runner:
@@ -150,10 +163,14 @@ def test_local_workers_are_single_threaded_quiet_and_forked_from_a_server() -> N
         assert len({parent for _, _, parent in setups}) == 1
 
 
-def test_the_local_pool_also_retries_then_records_an_error(open_motion: str) -> None:
-    specs = ex.make_specs([open_motion], [ex.Setting("fake")], range(4))
+def test_the_local_pool_also_retries_then_records_an_error(open_motion: str, tmp_path: Path,
+                                                           caplog: pytest.LogCaptureFixture) -> None:
+    # Seed 0 and the killer meet first, so seed 0 is surely in flight when the pool breaks (each
+    # time, if both were re-run together): it must be re-run, not failed with the killer.
+    specs = ex.make_specs([open_motion], [ex.Setting("fake")], range(4), {"flags": str(tmp_path)})
     with PoolRunner(2) as pool:
-        records = ex.run_experiments(specs, runner=pool, planner_fn=killer_planner)
+        records = ex.run_experiments(specs, runner=pool, planner_fn=overlapping_killer)
+    assert "2 run(s) in flight are run again" in caplog.text  # seed 0 was lost with the killer
     assert [r["status"] for r in records] == ["solved", "error", "solved", "solved"]
     assert "died 2 times" in records[KILLER_SEED]["reason"]
 
