@@ -168,6 +168,7 @@ class _NlpRun:
     def __init__(self, rule: AcceptanceRule, path: np.ndarray, options: NlpOptions,
                  deadline: Deadline) -> None:
         self.rule, self.path, self.deadline = rule, path, deadline
+        options = options.for_arm(rule.problem.arm)
         self.options, self.margin, self.hit = options, options.margin, False
         self.notes: list[str] = []
         #: The input's cost (the problem's metric): a longer solution is no use.

@@ -37,7 +37,7 @@ import logging
 import math
 import time
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -78,6 +78,10 @@ TARGET_CLEARANCE_SHARE = 0.5
 STEP_BOUND_SLACK = 1e-6
 #: The goal tolerance less the goal margin is never below this share of the tolerance (fraction).
 MIN_GOAL_TOLERANCE_SHARE = 0.5
+#: Default lengths of :class:`NlpOptions` left at ``None``, as fractions of the arm's reach (for
+#: the course maps' 230-unit arms: margin 1.5, self margin 0.5, goal margin 0.25, standoff 3 units).
+LENGTH_FRACTIONS = {"margin": 1.5 / 230, "self_margin": 0.5 / 230, "goal_margin": 0.25 / 230,
+                    "standoff": 3.0 / 230}
 
 
 @dataclass(frozen=True)
@@ -100,11 +104,14 @@ class NlpOptions:
         Clearance kept between non-adjacent links (workspace units).
     goal_margin
         The end effector ends at most ``tolerance - goal_margin`` from the goal (workspace units).
+        These three and ``standoff`` left at ``None`` are :data:`LENGTH_FRACTIONS` of the arm's
+        reach (:meth:`for_arm`), so the NLP fits an arm of any size.
     view_margin
         Keepers keep their points within ``(1 - view_margin)`` of the camera range and of half the
         field of view (fraction), or as far inside as the initial guess already is.
     standoff
-        Keepers' cameras stay at least this far from their points (workspace units).
+        Keepers' cameras stay at least this far from their points (workspace units; ``None``:
+        see ``goal_margin``).
     energy_weight
         Weight of the energy term relative to the length (dimensionless).
     length_eps
@@ -130,11 +137,11 @@ class NlpOptions:
     min_waypoints: int = 16
     max_waypoints: int = 48
     waypoint_buckets: tuple[int, ...] = (16, 24, 32, 48, 64, 96)
-    margin: float = 1.5
-    self_margin: float = 0.5
-    goal_margin: float = 0.25
+    margin: float | None = None
+    self_margin: float | None = None
+    goal_margin: float | None = None
     view_margin: float = 0.05
-    standoff: float = 3.0
+    standoff: float | None = None
     energy_weight: float = 0.01
     length_eps: float = 0.01
     mu_init: float = 1e-3
@@ -149,11 +156,11 @@ class NlpOptions:
     def __post_init__(self) -> None:
         for name in ("step", "margin", "max_time_s", "tol", "acceptable_tol", "length_eps", "mu_init"):
             v = getattr(self, name)
-            if not (v > 0.0 and math.isfinite(v)):
+            if not (v is None and name in LENGTH_FRACTIONS) and not (v > 0.0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be positive and finite, got {v}")
         for name in ("self_margin", "goal_margin", "standoff", "energy_weight"):
             v = getattr(self, name)
-            if not (v >= 0.0 and math.isfinite(v)):
+            if not (v is None and name in LENGTH_FRACTIONS) and not (v >= 0.0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be >= 0 and finite, got {v}")
         if not 0.0 <= self.view_margin < 1.0:
             raise ValueError(f"view_margin must be in [0, 1), got {self.view_margin}")
@@ -169,6 +176,12 @@ class NlpOptions:
             raise ValueError(f"repair_attempts must be >= 0, got {self.repair_attempts}")
         if self.max_iter < 1:
             raise ValueError(f"max_iter must be >= 1, got {self.max_iter}")
+
+    def for_arm(self, arm: Any) -> NlpOptions:
+        """These options with every length left at ``None`` set from the arm's reach
+        (:data:`LENGTH_FRACTIONS`; workspace units)."""
+        unset = {k: f * arm.reach for k, f in LENGTH_FRACTIONS.items() if getattr(self, k) is None}
+        return replace(self, **unset) if unset else self
 
     def waypoint_count(self, needed: int) -> int:
         """The waypoint count used for a path that needs ``needed`` waypoints: clipped to
@@ -460,6 +473,7 @@ _BLOCKS: weakref.WeakKeyDictionary[Any, dict[tuple, _Blocks]] = weakref.WeakKeyD
 def _blocks(arm: Any, world: Any, metric: Metric, options: NlpOptions) -> _Blocks:
     """The cached :class:`_Blocks` of an arm (by value) and world (by identity, held weakly),
     metric and the options that shape them."""
+    options = options.for_arm(arm)
     per_world = _BLOCKS.setdefault(world, {})
     key = (arm, metric, options.self_margin, options.standoff, options.length_eps, options.margin)
     blocks = per_world.get(key)
@@ -514,7 +528,7 @@ class PathNlp:
                  options: NlpOptions | None = None, metric: Metric | None = None) -> None:
         t0 = time.perf_counter()
         self.problem = problem
-        self.options = options if options is not None else NlpOptions()
+        self.options = (options if options is not None else NlpOptions()).for_arm(problem.arm)
         self.metric = Metric(metric) if metric is not None else problem.cost_metric
         self.n_waypoints = n_waypoints
         self.keepers = tuple(keepers)
@@ -798,6 +812,7 @@ def cache_key(problem: Problem, n_waypoints: int, keepers: tuple[tuple[int, int]
     there is a goal, the metric, ``N``, every keeper's waypoint, point and near pieces (targets,
     start, goal and margins are parameters or bounds, set per solve), and the options."""
     metric = Metric(metric) if metric is not None else problem.cost_metric
+    options = options.for_arm(problem.arm)
     blocks = _blocks(problem.arm, problem.world, metric, options)
     shape = tuple((w, p, blocks.near(problem.inspection.points[p] / blocks.scale)) for w, p in keepers)
     return (problem.arm, problem.goal is not None, metric, n_waypoints, shape, options)

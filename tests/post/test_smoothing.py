@@ -16,6 +16,7 @@ from planner.core.metrics import Metric, distance, interpolate, path_cost
 from planner.core.pathcheck import check_path
 from planner.core.problem import Goal, Inspection, Problem
 from planner.core.world import World
+from planner.files.problem_file import load_problem
 from planner.inspection.viewpoint import solve_viewpoint
 from planner.motion.connect import ConnectOptions, plan_connect
 from planner.motion.goals import GoalMode
@@ -139,6 +140,30 @@ def test_nlp_adds_to_the_shortcut(room_motion, smoothed):
         assert [s.name for s in report.stages] == ["shortcut", "nlp", "polish"]
         assert report.stages[1].kept
         assert path_cost(room_motion.arm, best) < 0.9 * path_cost(room_motion.arm, short)
+
+
+def test_nlp_lengths_default_to_fractions_of_the_reach(room_motion, problems_dir):
+    iris = load_problem(problems_dir / "iris_like.json")
+    course = NlpOptions().for_arm(room_motion.arm)  # the course arms' 230-unit reach: the old units
+    assert (course.margin, course.self_margin, course.goal_margin, course.standoff) == (1.5, 0.5, 0.25, 3.0)
+    small = NlpOptions().for_arm(iris.arm)
+    assert small.margin == pytest.approx(1.5 * iris.arm.reach / 230) and small.standoff < 0.02
+    assert NlpOptions(margin=0.01).for_arm(iris.arm).margin == 0.01  # given lengths are kept
+
+
+def test_nlp_smooths_a_motion_of_a_small_arm(problems_dir):
+    """iris_like's arm reaches 0.9 units: with the course maps' absolute margins (goal margin
+    0.25 > the goal tolerance 0.02) the NLP was infeasible and the shortcut's path was kept."""
+    iris = load_problem(problems_dir / "iris_like.json")
+    goal_q = np.array([2.02, 0.01, 0.17, 0.25, -0.89])  # a viewpoint of an iris_like tour
+    problem = dataclasses.replace(iris, inspection=None,
+                                  goal=Goal(position=iris.arm.end_effector(goal_q[None])[0], tolerance=0.02))
+    path = run_planner(problem, "prm", {}, 0).path
+    short, _ = smooth(problem, path, opts(SmoothMethod.SHORTCUT), np.random.default_rng(0))
+    best, report = smooth(problem, path, opts(SmoothMethod.ALL), np.random.default_rng(0))
+    assert report.stages[1].name == "nlp" and report.stages[1].kept, report.stages[1].detail
+    assert_keeps(problem, path, best)
+    assert problem.path_cost(best) < 0.9 * problem.path_cost(short)
 
 
 @pytest.mark.slow
