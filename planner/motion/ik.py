@@ -21,6 +21,12 @@ from planner.motion.space import JointSpace
 
 log = logging.getLogger(__name__)
 
+#: Default tolerance and damping of :class:`IkOptions`, as fractions of the arm's reach (2 and 5
+#: units for the course maps' 230-unit arms): a damping of 5 units stalled a 0.9-reach arm's
+#: steps, so no position goal of such an arm was ever solved.
+TOLERANCE_FRACTION = 2.0 / 230
+DAMPING_FRACTION = 5.0 / 230
+
 
 @dataclass(frozen=True)
 class IkOptions:
@@ -31,7 +37,8 @@ class IkOptions:
     max_solutions
         Stop once this many distinct valid solutions are found.
     tolerance
-        A solution's end effector is at most this far from the target (workspace units).
+        A solution's end effector is at most this far from the target (workspace units;
+        ``None``: :data:`TOLERANCE_FRACTION` of the arm's reach).
     starts
         Random starts per round (one batch).
     rounds
@@ -39,7 +46,8 @@ class IkOptions:
     iterations
         Damped-least-squares iterations per round.
     damping
-        Damping ``lambda`` of the steps (workspace units); larger is slower but steadier.
+        Damping ``lambda`` of the steps (workspace units; ``None``: :data:`DAMPING_FRACTION` of
+        the arm's reach); larger is slower but steadier.
     max_step
         Largest joint change per iteration (radians, cspace norm).
     min_separation
@@ -47,11 +55,11 @@ class IkOptions:
     """
 
     max_solutions: int = 8
-    tolerance: float = 2.0
+    tolerance: float | None = None
     starts: int = 64
     rounds: int = 4
     iterations: int = 40
-    damping: float = 5.0
+    damping: float | None = None
     max_step: float = 0.5
     min_separation: float = 0.1
 
@@ -61,10 +69,15 @@ class IkOptions:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         for name in ("tolerance", "damping", "max_step"):
             value = getattr(self, name)
-            if not (value > 0.0 and math.isfinite(value)):
+            if not (value is None and name != "max_step") and not (value > 0.0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be positive and finite, got {value}")
         if not self.min_separation >= 0.0:
             raise ValueError(f"min_separation must be >= 0 radians, got {self.min_separation}")
+
+    def lengths(self, reach: float) -> tuple[float, float]:
+        """``(tolerance, damping)`` in workspace units for an arm of this reach."""
+        return (TOLERANCE_FRACTION * reach if self.tolerance is None else self.tolerance,
+                DAMPING_FRACTION * reach if self.damping is None else self.damping)
 
 
 def dls_iterate(space: JointSpace, q: np.ndarray, target: np.ndarray, options: IkOptions) -> np.ndarray:
@@ -74,7 +87,7 @@ def dls_iterate(space: JointSpace, q: np.ndarray, target: np.ndarray, options: I
     """
     arm = space.arm
     q = np.array(q, dtype=float)
-    lam2 = options.damping**2
+    lam2 = options.lengths(arm.reach)[1] ** 2
     for _ in range(options.iterations):
         pts = arm.joint_positions(q)
         ee = pts[:, -1, :]
@@ -97,7 +110,7 @@ def dls_iterate(space: JointSpace, q: np.ndarray, target: np.ndarray, options: I
 
 def solve_position(problem: Problem, target: np.ndarray, rng: np.random.Generator,
                    options: IkOptions | None = None) -> np.ndarray:
-    """Valid configurations whose end effector is within ``options.tolerance`` of ``target``.
+    """Valid configurations whose end effector is within the options' tolerance of ``target``.
 
     Parameters
     ----------
@@ -124,7 +137,7 @@ def solve_position(problem: Problem, target: np.ndarray, rng: np.random.Generato
     for _ in range(options.rounds):
         q = dls_iterate(space, sampler.uniform(options.starts), target, options)
         err = np.linalg.norm(problem.arm.end_effector(q) - target, axis=1)
-        ok = err <= options.tolerance
+        ok = err <= options.lengths(problem.arm.reach)[0]
         ok[ok] = problem.validity.is_valid(q[ok])
         for cand in q[ok]:
             if found:

@@ -70,7 +70,35 @@ def test_limited_joints_stay_inside_their_limits() -> None:
     lo = np.array([0.0, -1.0, -1.0])
     hi = np.array([1.5, 1.0, 1.0])
     assert ((q >= lo) & (q <= hi)).all()
-    assert np.linalg.norm(arm.end_effector(q) - target, axis=1).max() <= IkOptions().tolerance
+    assert np.linalg.norm(arm.end_effector(q) - target, axis=1).max() <= IkOptions().lengths(arm.reach)[0]
+
+
+def test_the_steps_do_not_depend_on_the_arm_s_size() -> None:
+    """Tolerance and damping scale with the reach: an arm 1/230 the size (iris_like's 0.9-unit
+    reach; with the old 5-unit damping it never converged) takes the same steps."""
+    big, small = Arm(), Arm(links=tuple(x / 230 for x in Arm().links))
+    q0 = JointSpace(big).sampler(np.random.default_rng(4)).uniform(100)
+    target = np.array([120.0, 90.0])
+    q_big = dls_iterate(JointSpace(big), q0, target, IkOptions())
+    q_small = dls_iterate(JointSpace(small), q0, target / 230, IkOptions())
+    assert np.allclose(q_big, q_small, atol=1e-9)
+    assert np.mean(np.linalg.norm(small.end_effector(q_small) - target / 230, axis=1) < 1e-8) > 0.9
+
+
+def test_a_small_arm_s_position_goal_is_planned(problems_dir) -> None:
+    import dataclasses
+
+    from planner.core.pathcheck import check_path
+    from planner.core.problem import Goal
+    from planner.files.problem_file import load_problem
+    from planner.motion.connect import ConnectOptions, plan_connect
+
+    iris = load_problem(problems_dir / "iris_like.json")
+    problem = dataclasses.replace(iris, inspection=None, goal=Goal(position=np.array([0.6, 0.5]), tolerance=0.02))
+    assert len(solve_position(problem, problem.goal.position, np.random.default_rng(0))) == 8
+    result = plan_connect(problem, ConnectOptions(max_iterations=5000, max_time_s=600.0), np.random.default_rng(0))
+    report = check_path(problem, result.path)
+    assert report.valid and report.goal_reached
 
 
 @pytest.mark.parametrize("field,value", [("max_solutions", 0), ("tolerance", 0.0), ("damping", -1.0),
