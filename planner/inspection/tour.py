@@ -121,6 +121,12 @@ ROUTE_PER_POINT = 2
 CHEAP_ONLY = Deadline.until(0.0)
 #: Standard deviations (radians, per joint) of the start's perturbations, equally many each.
 START_SCALES = (0.05, 0.1, 0.2, 0.4)
+#: Coverage first: while the candidates see more than this fraction of the points that the best
+#: path misses, a round neither solves viewpoint IK nor shortcuts its path (each can take 0.2 to
+#: 0.6 s a round); the next route collects those points sooner. On iris_like (10 seeds, 10 s) the
+#: runs with 80 % of the viewable points within 1 s went from 6 to 9, at a final cost median of
+#: 14.82 rad against 15.15 (two 10-seed runs each gave the same figures).
+COVERAGE_FIRST_GAP = 0.02
 
 #: Viewpoint-solver options of the tour when none are given: few starts per point (a point that
 #: fails is retried later; a point nothing can see must not eat the budget).
@@ -562,9 +568,18 @@ class _TourRun:
         qs = np.vstack([self.sampler.gaussian(self.pool.configs[i], self.options.local_sigma, per) for i in nodes])
         self._add(qs)
 
+    def _pool_ahead(self) -> bool:
+        """Whether the allowed candidates see more than :data:`COVERAGE_FIRST_GAP` of the points
+        that the best path misses (coverage first: see the constant)."""
+        ahead = self.pool.seen_by_any(allowed_only=True) & ~self.best.seen
+        return int(ahead.sum()) > COVERAGE_FIRST_GAP * len(ahead)
+
     def _add_ik(self) -> None:
         """Viewpoint IK for the points no allowed candidate sees, cheapest first: nearest (in the
-        workspace) to the camera of a viewpoint of the best route, referenced to that viewpoint."""
+        workspace) to the camera of a viewpoint of the best route, referenced to that viewpoint.
+        None while the candidates are ahead of the best path (:meth:`_pool_ahead`)."""
+        if self._pool_ahead():
+            return
         covered = self.pool.seen_by_any(allowed_only=True)
         todo = np.flatnonzero(~covered & (self.ik_tries < self.options.ik_per_point))
         if not len(todo) or not self.options.ik_per_round:
@@ -602,7 +617,7 @@ class _TourRun:
             self.route = visited
         final = self.coverage_final(seen)
         if (self.options.smooth and len(path) > DIRECT_WAYPOINTS and not self.expired()
-                and ((improved and self.rounds > 1) or final)):
+                and ((improved and self.rounds > 1 and not self._pool_ahead()) or final)):
             smoothed = self._smooth(path, final)
             if smoothed is not path:
                 views = self.vis.seen(smoothed)

@@ -1,5 +1,5 @@
-"""The tour keeps its best (shortcut) path between rounds: with a roadmap, the path's waypoints
-join the pool and its motions the roadmap, and the next route starts from that path."""
+"""The tour's rounds: with a roadmap the best (shortcut) path's waypoints join the pool and its
+motions the roadmap, and the next route starts from that path; coverage comes first."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from planner.core.budget import Deadline
 from planner.core.pathcheck import check_path
 from planner.files.problem_file import load_problem
 from planner.inspection.candidate_roadmap import RoadmapLegs
-from planner.inspection.tour import LegMode, TourOptions, _TourRun, plan_viewpoint_tour
+from planner.inspection.tour import COVERAGE_FIRST_GAP, LegMode, TourOptions, _TourRun, plan_viewpoint_tour
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Caps generous enough that only the counts bind.
@@ -59,3 +59,19 @@ def test_roadmap_runs_are_reproducible_and_valid(iris):
     assert rep.valid, rep.problems
     assert a.extra["progress"][-1][2] == pytest.approx(rep.cost)
     assert "budget_hit" not in a.extra
+
+
+def test_no_viewpoint_ik_while_the_candidates_see_what_the_best_path_misses(iris):
+    """Coverage first: with candidates seeing many points the best path (the start alone) misses,
+    a round's IK step solves nothing; once the best path sees what they see, it solves."""
+    run = _TourRun(iris, TourOptions(**SMALL), np.random.default_rng(0), 0.0, Deadline.until(1e18), None)
+    run._pick_legs(1.0)
+    run._offer(run.start[None], run.pool.seen[0])
+    run._add_uniform(400)
+    covered = run.pool.seen_by_any(allowed_only=True)
+    assert (covered & ~run.best.seen).sum() > COVERAGE_FIRST_GAP * iris.n_points
+    run._add_ik()
+    assert run.ik_solves == 0
+    run._offer(run.start[None], covered)  # a stand-in best path seeing all the candidates see
+    run._add_ik()
+    assert run.ik_solves == SMALL["ik_per_round"]
