@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.core.checks import require_counts
 from planner.core.problem import Problem
 from planner.motion.space import JointSpace
 
@@ -52,8 +53,7 @@ class ViewableOptions:
     ik_time_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if self.samples < 0 or self.ik_starts < 0:
-            raise ValueError(f"samples and ik_starts must be >= 0, got {self.samples}, {self.ik_starts}")
+        require_counts(self, ("samples", "ik_starts"), 0)
         if not (self.ik_time_s > 0.0 and math.isfinite(self.ik_time_s)):
             raise ValueError(f"ik_time_s must be a positive number of seconds, got {self.ik_time_s}")
 

@@ -56,6 +56,7 @@ import numpy as np
 
 from planner.core.arm import Arm, wrap_angle
 from planner.core.budget import Deadline, resolve
+from planner.core.checks import require_counts
 from planner.core.metrics import joint_delta, normalise
 from planner.core.problem import Problem
 from planner.core.symbolic import (
@@ -262,11 +263,9 @@ class ViewpointOptions:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be a non-negative number of workspace units or None, got {v}")
-        if self.rescues < 0:
-            raise ValueError(f"rescues must be >= 0, got {self.rescues}")
-        for name in ("max_starts", "max_iter", "rescue_iter", "acceptable_iter", "pool_size", "gd_iterations"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_counts(self, ("rescues",), 0)
+        require_counts(self, ("max_starts", "max_iter", "rescue_iter", "acceptable_iter", "pool_size",
+                              "gd_iterations"), 1)
         for name in ("max_time_s", "dual_tol", "tol", "acceptable_tol", "gd_step"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.checks import require_counts
 from planner.core.metrics import joint_delta
 from planner.core.problem import Problem
 from planner.motion.space import JointSpace
@@ -64,9 +65,7 @@ class IkOptions:
     min_separation: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("max_solutions", "starts", "rounds", "iterations"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_counts(self, ("max_solutions", "starts", "rounds", "iterations"), 1)
         for name in ("tolerance", "damping", "max_step"):
             value = getattr(self, name)
             if not (value is None and name != "max_step") and not (value > 0.0 and math.isfinite(value)):

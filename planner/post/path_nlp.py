@@ -45,6 +45,7 @@ import numpy as np
 
 from planner.core.arm import wrap_angle
 from planner.core.budget import Deadline
+from planner.core.checks import require_counts
 from planner.core.metrics import Metric, joint_delta, normalise
 from planner.core.problem import Problem
 from planner.core.symbolic import (
@@ -172,10 +173,8 @@ class NlpOptions:
             raise ValueError(f"waypoint_buckets must be counts >= 3, got {self.waypoint_buckets}")
         object.__setattr__(self, "waypoint_buckets", buckets)
         object.__setattr__(self, "ipopt_options", tuple((str(k), v) for k, v in self.ipopt_options))
-        if self.repair_attempts < 0:
-            raise ValueError(f"repair_attempts must be >= 0, got {self.repair_attempts}")
-        if self.max_iter < 1:
-            raise ValueError(f"max_iter must be >= 1, got {self.max_iter}")
+        require_counts(self, ("repair_attempts",), 0)
+        require_counts(self, ("max_iter",), 1)
 
     def for_arm(self, arm: Any) -> NlpOptions:
         """These options with every length left at ``None`` set from the arm's reach

@@ -36,6 +36,7 @@ import numpy as np
 
 from planner.core.arm import Arm
 from planner.core.budget import Deadline, resolve
+from planner.core.checks import require_counts
 from planner.core.metrics import Metric, interpolate, joint_delta, joints_distance_from_positions, normalise
 from planner.core.problem import Problem
 
@@ -95,12 +96,8 @@ class ShortcutOptions:
     pull_share: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.max_rounds < 0:
-            raise ValueError(f"max_rounds must be >= 0, got {self.max_rounds}")
-        if self.batch < 1:
-            raise ValueError(f"batch must be >= 1, got {self.batch}")
-        if self.patience < 1:
-            raise ValueError(f"patience must be >= 1, got {self.patience}")
+        require_counts(self, ("max_rounds",), 0)
+        require_counts(self, ("batch", "patience"), 1)
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
         for name in ("partial_share", "vertex_share", "pull_share"):
