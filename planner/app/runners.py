@@ -48,6 +48,10 @@ ATTEMPTS = 2
 LOCAL_PREFIX = "local:"
 #: Seconds to wait for a remote scheduler to answer and for its first worker to join.
 CONNECT_TIMEOUT_S = 30.0
+#: Statuses of a Dask future, seen after its done-callback, whose result was lost with the worker
+#: that held it (a later run killed that worker before the result was read): Dask computes it
+#: again, so it is waited for once more, not reported as failed.
+RECOMPUTED_STATUSES = frozenset({"lost", "pending"})
 #: Dask scheduler policy while a grid runs: a task is retried once after its worker dies
 #: (``allowed_failures``), and each single-threaded worker holds exactly one task at a time
 #: (``WORKER_SATURATION`` 1), so a dying worker takes only the run it was running with it.
@@ -356,7 +360,8 @@ class DaskRunner(Runner):
         """One task per item, submitted as one graph; finished tasks are taken as they finish.
 
         Each future's done-callback puts it on a queue (no wait over all futures still
-        running each time one finishes), read with a timeout so that a :class:`Stop` is seen.
+        running each time one finishes), read with a timeout so that a :class:`Stop` is seen. A
+        future whose result was lost with a worker before it was read is waited for again.
         """
         client = self.client
         tag = uuid.uuid4().hex[:8]
@@ -376,6 +381,9 @@ class DaskRunner(Runner):
                     continue
                 if stop is not None and stop.requested and fut.status != "finished":
                     continue  # stopping: a worker lost to the same Ctrl-C is no failure
+                if fut.status in RECOMPUTED_STATUSES:
+                    fut.add_done_callback(finished.put)  # its result died with a worker: Dask runs it again
+                    continue
                 if fut.key in futures:
                     yield futures.pop(fut.key)[0], _dask_outcome(fut)
         finally:
