@@ -235,7 +235,7 @@ class PoolRunner(Runner):
             while pending or suspects or inflight:
                 if stop is not None and stop.requested:
                     return
-                self._submit(pool, fn, items, pending, suspects, inflight)
+                self._submit(pool, fn, items, pending, suspects, inflight, deaths)
                 done, _ = wait(inflight, timeout=POLL_S, return_when=FIRST_COMPLETED)
                 broken = []
                 for fut in done:
@@ -246,27 +246,34 @@ class PoolRunner(Runner):
                         broken.append(i)
                     except Exception as exc:
                         yield i, Failed(_reason(exc))
-                if broken:
-                    broken += inflight.values()
-                    inflight.clear()
-                    log.warning("a worker process died; %d run(s) in flight are run again", len(broken))
-                    self.close()
-                    pool = self._start()
-                    for i in sorted(broken):
-                        deaths[i] += 1
-                        if deaths[i] >= ATTEMPTS:
-                            yield i, Failed(f"its worker process died {deaths[i]} times while running it")
-                        else:
-                            suspects.append(i)
+                if not broken:
+                    continue
+                for fut, i in list(inflight.items()):  # finished since the wait: not lost
+                    if fut.done() and fut.exception() is None:
+                        del inflight[fut]
+                        yield i, fut.result()
+                broken += inflight.values()
+                inflight.clear()
+                log.warning("a worker process died; %d run(s) in flight lost with it", len(broken))
+                self.close()
+                pool = self._start()
+                for i in sorted(broken):
+                    deaths[i] += 1
+                    if deaths[i] >= ATTEMPTS:
+                        yield i, Failed(f"its worker process died {deaths[i]} times while running it")
+                    else:
+                        suspects.append(i)
         finally:
             if inflight:
                 self.close()
 
     def _submit(self, pool: ProcessPoolExecutor, fn: Callable[[Any], Any], items: Sequence[Any],
-                pending: deque[int], suspects: deque[int], inflight: dict[Future, int]) -> None:
-        """Fill the pool: a suspect only alone (once nothing else runs), otherwise up to ``workers`` runs."""
-        if suspects:
-            if not inflight:
+                pending: deque[int], suspects: deque[int], inflight: dict[Future, int],
+                deaths: list[int]) -> None:
+        """Fill the pool: a suspect (a run lost with a dying worker) only alone, and nothing
+        beside it while it runs; otherwise up to ``workers`` runs."""
+        if suspects or any(deaths[i] for i in inflight.values()):
+            if suspects and not inflight:
                 i = suspects.popleft()
                 inflight[pool.submit(fn, items[i])] = i
             return

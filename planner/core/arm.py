@@ -18,6 +18,8 @@ TWO_PI = 2.0 * math.pi
 COURSE_LINKS = (80.0, 70.0, 40.0, 40.0)
 COURSE_FOV = math.pi / 3.0
 COURSE_RANGE = 60.0
+#: Reach of the course arm (workspace units): the scale the algorithms' default lengths were set at.
+COURSE_REACH = sum(COURSE_LINKS)
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:

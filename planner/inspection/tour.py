@@ -122,8 +122,9 @@ CHEAP_ONLY = Deadline.until(0.0)
 #: Standard deviations (radians, per joint) of the start's perturbations, equally many each.
 START_SCALES = (0.05, 0.1, 0.2, 0.4)
 #: Coverage first: while the candidates see more than this fraction of the points that the best
-#: path misses, a round neither solves viewpoint IK nor shortcuts its path (each can take 0.2 to
-#: 0.6 s a round); the next route collects those points sooner. On iris_like (10 seeds, 10 s) the
+#: path misses, and the last round gained coverage, a round neither solves
+#: viewpoint IK nor shortcuts its path (each can take 0.2 to 0.6 s a round); the next route
+#: collects those points sooner. On iris_like (10 seeds, 10 s) the
 #: runs with 80 % of the viewable points within 1 s went from 6 to 9, at a final cost median of
 #: 14.82 rad against 15.15 (two 10-seed runs each gave the same figures).
 COVERAGE_FIRST_GAP = 0.02
@@ -445,6 +446,8 @@ class _TourRun:
         self.searches_left = 0
         self.time_hit = False
         self.fixed_cost: float | None = None
+        #: Whether the last round raised the best path's coverage.
+        self.last_gain = True
 
     @cached_property
     def solver(self) -> ViewpointSolver:
@@ -570,7 +573,14 @@ class _TourRun:
 
     def _pool_ahead(self) -> bool:
         """Whether the allowed candidates see more than :data:`COVERAGE_FIRST_GAP` of the points
-        that the best path misses (coverage first: see the constant)."""
+        that the best path misses, while the last round still gained coverage (so the deferral
+        ends once routing stops collecting them; coverage first: see the constant).
+
+        Candidates the start cannot reach yet count too: the next round's samples usually join
+        them to the start's roadmap component (counting only the reachable ones took the iris_like
+        runs with 80 % at 1 s back from 9 to 7 of 10)."""
+        if not self.last_gain:
+            return False
         ahead = self.pool.seen_by_any(allowed_only=True) & ~self.best.seen
         return int(ahead.sum()) > COVERAGE_FIRST_GAP * len(ahead)
 
@@ -612,7 +622,8 @@ class _TourRun:
         raw_cost = self.problem.path_cost(path)
         self._offer(path, seen, raw_cost)
         # every better prefix was offered on the way: the round improved when the best path changed
-        improved = int(self.best.seen.sum()) > before_seen or self.problem.path_cost(self.best.path) < before_cost
+        self.last_gain = int(self.best.seen.sum()) > before_seen
+        improved = self.last_gain or self.problem.path_cost(self.best.path) < before_cost
         if improved or not self.route:
             self.route = visited
         final = self.coverage_final(seen)

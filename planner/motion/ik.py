@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.arm import COURSE_REACH
 from planner.core.checks import require_counts
 from planner.core.metrics import joint_delta
 from planner.core.problem import Problem
@@ -23,10 +24,10 @@ from planner.motion.space import JointSpace
 log = logging.getLogger(__name__)
 
 #: Default tolerance and damping of :class:`IkOptions`, as fractions of the arm's reach (2 and 5
-#: units for the course maps' 230-unit arms): a damping of 5 units stalled a 0.9-reach arm's
-#: steps, so no position goal of such an arm was ever solved.
-TOLERANCE_FRACTION = 2.0 / 230
-DAMPING_FRACTION = 5.0 / 230
+#: units for the course arm, :data:`~planner.core.arm.COURSE_REACH`): a damping of 5 units stalled
+#: a 0.9-reach arm's steps, so no position goal of such an arm was ever solved.
+TOLERANCE_FRACTION = 2.0 / COURSE_REACH
+DAMPING_FRACTION = 5.0 / COURSE_REACH
 
 
 @dataclass(frozen=True)
@@ -69,12 +70,13 @@ class IkOptions:
         for name in ("tolerance", "damping", "max_step"):
             value = getattr(self, name)
             if not (value is None and name != "max_step") and not (value > 0.0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be positive and finite, got {value}")
+                raise ValueError(f"{name} must be positive and finite{' or None' if name != 'max_step' else ''}, "
+                                 f"got {value}")
         if not self.min_separation >= 0.0:
             raise ValueError(f"min_separation must be >= 0 radians, got {self.min_separation}")
 
     def lengths(self, reach: float) -> tuple[float, float]:
-        """``(tolerance, damping)`` in workspace units for an arm of this reach."""
+        """``(tolerance, damping)`` in workspace units for an arm of this reach (workspace units)."""
         return (TOLERANCE_FRACTION * reach if self.tolerance is None else self.tolerance,
                 DAMPING_FRACTION * reach if self.damping is None else self.damping)
 

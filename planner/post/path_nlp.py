@@ -43,7 +43,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from planner.core.arm import wrap_angle
+from planner.core.arm import COURSE_REACH, wrap_angle
 from planner.core.budget import Deadline
 from planner.core.checks import require_counts
 from planner.core.metrics import Metric, joint_delta, normalise
@@ -80,9 +80,10 @@ STEP_BOUND_SLACK = 1e-6
 #: The goal tolerance less the goal margin is never below this share of the tolerance (fraction).
 MIN_GOAL_TOLERANCE_SHARE = 0.5
 #: Default lengths of :class:`NlpOptions` left at ``None``, as fractions of the arm's reach (for
-#: the course maps' 230-unit arms: margin 1.5, self margin 0.5, goal margin 0.25, standoff 3 units).
-LENGTH_FRACTIONS = {"margin": 1.5 / 230, "self_margin": 0.5 / 230, "goal_margin": 0.25 / 230,
-                    "standoff": 3.0 / 230}
+#: the course arm, :data:`~planner.core.arm.COURSE_REACH` = 230 units: margin 1.5, self margin 0.5,
+#: goal margin 0.25, standoff 3 units).
+LENGTH_FRACTIONS = {"margin": 1.5 / COURSE_REACH, "self_margin": 0.5 / COURSE_REACH,
+                    "goal_margin": 0.25 / COURSE_REACH, "standoff": 3.0 / COURSE_REACH}
 
 
 @dataclass(frozen=True)
@@ -158,11 +159,11 @@ class NlpOptions:
         for name in ("step", "margin", "max_time_s", "tol", "acceptable_tol", "length_eps", "mu_init"):
             v = getattr(self, name)
             if not (v is None and name in LENGTH_FRACTIONS) and not (v > 0.0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be positive and finite, got {v}")
+                raise ValueError(f"{name} must be positive and finite (lengths: or None), got {v}")
         for name in ("self_margin", "goal_margin", "standoff", "energy_weight"):
             v = getattr(self, name)
             if not (v is None and name in LENGTH_FRACTIONS) and not (v >= 0.0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be >= 0 and finite, got {v}")
+                raise ValueError(f"{name} must be >= 0 and finite (lengths: or None), got {v}")
         if not 0.0 <= self.view_margin < 1.0:
             raise ValueError(f"view_margin must be in [0, 1), got {self.view_margin}")
         if not 3 <= self.min_waypoints <= self.max_waypoints:

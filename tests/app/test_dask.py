@@ -163,15 +163,13 @@ def test_local_workers_are_single_threaded_quiet_and_forked_from_a_server() -> N
         assert len({parent for _, _, parent in setups}) == 1
 
 
-def test_the_local_pool_also_retries_then_records_an_error(open_motion: str, tmp_path: Path,
-                                                           caplog: pytest.LogCaptureFixture) -> None:
-    # Seed 0 and the killer meet first and seed 0 then sleeps, so it is surely in flight when the
-    # pool breaks (each time, if both were re-run together): it must be re-run, not failed with
-    # the killer.
+def test_the_local_pool_also_retries_then_records_an_error(open_motion: str, tmp_path: Path) -> None:
+    # Seed 0 and the killer meet first and seed 0 then sleeps, so it is usually in flight when the
+    # pool breaks: it must be re-run, not failed with the killer (tests/app/test_pool_runner.py
+    # checks the accounting on a simulated pool, break by break).
     specs = ex.make_specs([open_motion], [ex.Setting("fake")], range(4), {"flags": str(tmp_path), "sleep_s": 0.5})
     with PoolRunner(2) as pool:
         records = ex.run_experiments(specs, runner=pool, planner_fn=overlapping_killer)
-    assert "2 run(s) in flight are run again" in caplog.text  # seed 0 was lost with the killer
     assert [r["status"] for r in records] == ["solved", "error", "solved", "solved"]
     assert "died 2 times" in records[KILLER_SEED]["reason"]
 

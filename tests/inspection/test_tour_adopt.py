@@ -61,17 +61,34 @@ def test_roadmap_runs_are_reproducible_and_valid(iris):
     assert "budget_hit" not in a.extra
 
 
-def test_no_viewpoint_ik_while_the_candidates_see_what_the_best_path_misses(iris):
-    """Coverage first: with candidates seeing many points the best path (the start alone) misses,
-    a round's IK step solves nothing; once the best path sees what they see, it solves."""
-    run = _TourRun(iris, TourOptions(**SMALL), np.random.default_rng(0), 0.0, Deadline.until(1e18), None)
+def _ahead_run(iris) -> _TourRun:
+    """A run whose best path is the start alone, with 400 uniform candidates (direct legs: all
+    reachable) seeing far more."""
+    run = _TourRun(iris, TourOptions(leg_mode=LegMode.DIRECT, **SMALL), np.random.default_rng(0), 0.0,
+                   Deadline.until(1e18), None)
     run._pick_legs(1.0)
     run._offer(run.start[None], run.pool.seen[0])
     run._add_uniform(400)
     covered = run.pool.seen_by_any(allowed_only=True)
     assert (covered & ~run.best.seen).sum() > COVERAGE_FIRST_GAP * iris.n_points
+    return run
+
+
+def test_no_viewpoint_ik_while_the_candidates_see_what_the_best_path_misses(iris):
+    """Coverage first: with reachable candidates seeing many points the best path misses, a
+    round's IK step solves nothing; once the best path sees what they see, it solves."""
+    run = _ahead_run(iris)
     run._add_ik()
     assert run.ik_solves == 0
-    run._offer(run.start[None], covered)  # a stand-in best path seeing all the candidates see
+    run._offer(run.start[None], run.pool.seen_by_any())  # a stand-in best path seeing all they see
+    run._add_ik()
+    assert run.ik_solves == SMALL["ik_per_round"]
+
+
+def test_coverage_first_ends_when_a_round_gains_nothing(iris):
+    """The deferral is bounded: after a round that did not raise the coverage, IK runs although
+    the candidates are still ahead (e.g. their legs keep failing)."""
+    run = _ahead_run(iris)
+    run.last_gain = False
     run._add_ik()
     assert run.ik_solves == SMALL["ik_per_round"]
