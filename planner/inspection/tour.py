@@ -124,9 +124,10 @@ START_SCALES = (0.05, 0.1, 0.2, 0.4)
 #: Coverage first: while the candidates see more than this fraction of the points that the best
 #: path misses, and the last round gained coverage, a round neither solves
 #: viewpoint IK nor shortcuts its path (each can take 0.2 to 0.6 s a round); the next route
-#: collects those points sooner. On iris_like (10 seeds, 10 s) the
-#: runs with 80 % of the viewable points within 1 s went from 6 to 9, at a final cost median of
-#: 14.82 rad against 15.15 (two 10-seed runs each gave the same figures).
+#: collects those points sooner. On iris_like (10 seeds, 10 s) the runs with 80 % of the
+#: viewable points within 1 s went from 6 to 9, at a final cost median of 14.82 rad against 15.15
+#: (two 10-seed runs each); on the obstacle-seed-11 scene the 5 s minimum rose from 95.2 to 99.0 %
+#: at 15.8 rad against 14.9 (seed 7's scene: unchanged).
 COVERAGE_FIRST_GAP = 0.02
 
 #: Viewpoint-solver options of the tour when none are given: few starts per point (a point that
