@@ -67,11 +67,12 @@ class IkOptions:
 
     def __post_init__(self) -> None:
         require_counts(self, ("max_solutions", "starts", "rounds", "iterations"), 1)
-        for name in ("tolerance", "damping", "max_step"):
+        for name in ("tolerance", "damping"):
             value = getattr(self, name)
-            if not (value is None and name != "max_step") and not (value > 0.0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be positive and finite{' or None' if name != 'max_step' else ''}, "
-                                 f"got {value}")
+            if value is not None and not (value > 0.0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be positive and finite or None, got {value}")
+        if not (self.max_step > 0.0 and math.isfinite(self.max_step)):
+            raise ValueError(f"max_step must be positive and finite, got {self.max_step}")
         if not self.min_separation >= 0.0:
             raise ValueError(f"min_separation must be >= 0 radians, got {self.min_separation}")
 

@@ -472,8 +472,7 @@ _BLOCKS: weakref.WeakKeyDictionary[Any, dict[tuple, _Blocks]] = weakref.WeakKeyD
 
 def _blocks(arm: Any, world: Any, metric: Metric, options: NlpOptions) -> _Blocks:
     """The cached :class:`_Blocks` of an arm (by value) and world (by identity, held weakly),
-    metric and the options that shape them."""
-    options = options.for_arm(arm)
+    metric and the options that shape them (their lengths set: :meth:`NlpOptions.for_arm`)."""
     per_world = _BLOCKS.setdefault(world, {})
     key = (arm, metric, options.self_margin, options.standoff, options.length_eps, options.margin)
     blocks = per_world.get(key)
