@@ -230,12 +230,24 @@ class PoolRunner(Runner):
         suspects: deque[int] = deque()
         deaths = [0] * len(items)
         inflight: dict[Future, int] = {}
+        idle_breaks = 0
         pool = self._pool or self._start()
         try:
             while pending or suspects or inflight:
                 if stop is not None and stop.requested:
                     return
-                self._submit(pool, fn, items, pending, suspects, inflight, deaths)
+                try:
+                    self._submit(pool, fn, items, pending, suspects, inflight, deaths)
+                    idle_breaks = 0
+                except BrokenProcessPool:  # it broke while idle (a worker killed between runs)
+                    if not inflight:       # else the wait below finds the runs lost, and restarts it
+                        idle_breaks += 1
+                        if idle_breaks > ATTEMPTS:  # new pools break before running anything
+                            raise
+                        log.warning("the worker pool broke while idle; starting a new one")
+                        self.close()
+                        pool = self._start()
+                        continue
                 done, _ = wait(inflight, timeout=POLL_S, return_when=FIRST_COMPLETED)
                 broken = []
                 for fut in done:
@@ -271,15 +283,16 @@ class PoolRunner(Runner):
                 pending: deque[int], suspects: deque[int], inflight: dict[Future, int],
                 deaths: list[int]) -> None:
         """Fill the pool: a suspect (a run lost with a dying worker) only alone, and nothing
-        beside it while it runs; otherwise up to ``workers`` runs."""
+        beside it while it runs; otherwise up to ``workers`` runs. A run stays queued when its
+        submission raises (a broken pool)."""
         if suspects or any(deaths[i] for i in inflight.values()):
             if suspects and not inflight:
-                i = suspects.popleft()
-                inflight[pool.submit(fn, items[i])] = i
+                fut = pool.submit(fn, items[suspects[0]])
+                inflight[fut] = suspects.popleft()
             return
         while pending and len(inflight) < self.n:
-            i = pending.popleft()
-            inflight[pool.submit(fn, items[i])] = i
+            fut = pool.submit(fn, items[pending[0]])  # taken off the queue only once submitted
+            inflight[fut] = pending.popleft()
 
 
 class DaskRunner(Runner):

@@ -24,12 +24,16 @@ class _FakePool:
     """Every run takes :data:`STEPS` waits. A run in ``killers`` then breaks every future in
     flight; any other run then finishes with ``fn(item)``."""
 
-    def __init__(self, killers: set[int]) -> None:
+    def __init__(self, killers: set[int], broken: bool = False) -> None:
         self.killers = killers
+        #: A pool that broke while idle: every submission raises, as the real one's does.
+        self.broken = broken
         self.flight: list[list[Any]] = []  # [future, fn, item, waits left]
         self.beside: list[set[int]] = []   # the items in flight at every break
 
     def submit(self, fn: Any, item: Any) -> Future:
+        if self.broken:
+            raise BrokenProcessPool("a worker died while idle")
         fut: Future = Future()
         self.flight.append([fut, fn, item, STEPS])
         return fut
@@ -50,10 +54,10 @@ class _FakePool:
 
 @pytest.fixture()
 def fake(monkeypatch: pytest.MonkeyPatch) -> dict[str, Any]:
-    state: dict[str, Any] = {"killers": set(), "pools": []}
+    state: dict[str, Any] = {"killers": set(), "pools": [], "broken_first": 0}
 
     def start(self: PoolRunner) -> _FakePool:
-        self._pool = _FakePool(state["killers"])
+        self._pool = _FakePool(state["killers"], broken=len(state["pools"]) < state["broken_first"])
         state["pools"].append(self._pool)
         return self._pool
 
@@ -83,3 +87,21 @@ def test_only_the_killers_fail(fake: dict[str, Any], killers: set[int]) -> None:
     assert any(len(b) > 1 for b in beside)  # innocent runs were lost beside a killer ...
     for k in killers:  # ... and every killer died alone at last
         assert [b for b in beside if k in b][-1] == {k}
+
+
+@pytest.mark.parametrize("broken_first", [1, 2])
+def test_a_pool_broken_while_idle_is_replaced_without_losing_or_charging_a_run(
+        fake: dict[str, Any], broken_first: int) -> None:
+    fake["broken_first"] = broken_first
+    runner = PoolRunner(2)
+    runner._start()  # a pool from an earlier map, broken since (a worker killed between runs)
+    outcomes = dict(runner.map(lambda x: x * 10, list(range(5))))
+    assert outcomes == {i: i * 10 for i in range(5)}  # every run reported once, none failed
+    assert len(fake["pools"]) == broken_first + 1 and not fake["pools"][-1].broken
+
+
+def test_pools_that_keep_breaking_before_any_run_are_an_error(fake: dict[str, Any]) -> None:
+    fake["broken_first"] = 100
+    with pytest.raises(BrokenProcessPool):
+        dict(PoolRunner(2).map(lambda x: x, [1, 2]))
+    assert len(fake["pools"]) == ATTEMPTS + 1  # bounded: no endless restarts
