@@ -64,7 +64,7 @@ from planner.inspection.coverage import points_needed
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
 from planner.inspection.prm_legs import PrmLegOptions, PrmLegs
 from planner.inspection.routing import RouteMethod, route_cover_search, route_greedy
-from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver
+from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver, reasons_unseeable
 from planner.motion.neighbours import CspaceIndex
 from planner.motion.roadmap import Roadmap
 from planner.motion.run import ProgressLog, build_result, check_budgets, failed_result, time_reason
@@ -458,7 +458,8 @@ class _TourRun:
     @cached_property
     def unseeable_reasons(self) -> dict[int, str | None]:
         """Point -> why no configuration can see it (``None``: it may be seeable)."""
-        return {i: self.solver.unreachable_reason(self.vis.points[i]) for i in range(self.n_pts)}
+        reasons = reasons_unseeable(self.problem.validity, self.problem.world, self.vis.points)
+        return dict(enumerate(reasons))
 
     @cached_property
     def ik_tries(self) -> np.ndarray:

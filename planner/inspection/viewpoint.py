@@ -588,18 +588,13 @@ class ViewpointSolver:
 
     # ------------------------------------------------------------------ solving
     def unreachable_reason(self, target: np.ndarray) -> str | None:
-        """Why no configuration can see ``target`` for sure, or ``None`` (cheap tests only)."""
-        if self.validity.base_blocked:
-            return "the arm's base lies in an obstacle"
-        if bool(self.world.in_obstacle(target)):
-            return f"target ({target[0]:g}, {target[1]:g}) lies inside an obstacle"
-        dist = math.hypot(target[0] - self.arm.base[0], target[1] - self.arm.base[1])
-        if dist > self.arm.reach + self.arm.sensor_range:
-            return (f"target ({target[0]:g}, {target[1]:g}) is {dist:.1f} from the base, beyond "
-                    f"reach + range = {self.arm.reach + self.arm.sensor_range:g}")
-        if len(self._pool_q) == 0:
+        """Why no configuration can see ``target`` for sure, or ``None`` (cheap tests only: those
+        of :func:`reasons_unseeable`, and whether the solver's sampling found a valid
+        configuration at all)."""
+        reason = reasons_unseeable(self.validity, self.world, np.asarray(target, dtype=float)[None])[0]
+        if reason is None and len(self._pool_q) == 0:
             return "sampling found no valid configuration of the arm"
-        return None
+        return reason
 
     def solve(self, target: np.ndarray, q_ref: np.ndarray | None = None,
               rng: np.random.Generator | None = None, margin: float | None = None,
@@ -949,6 +944,29 @@ def _stack_edges(pieces: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray, np.nd
 _CACHE: weakref.WeakKeyDictionary[World, dict[tuple[Arm, ViewpointOptions], ViewpointSolver]] = (
     weakref.WeakKeyDictionary()
 )
+
+
+def reasons_unseeable(validity: ArmValidity, world: World, targets: np.ndarray) -> list[str | None]:
+    """Why no configuration can see each of ``targets`` ``(P, 2)`` (workspace units) for sure,
+    ``None`` where one may: the base lies in an obstacle, the target does, or it lies beyond
+    reach + range. Geometry only (one batch, no solver to build), so a run can report its
+    unseeable points after its deadline at no cost."""
+    arm = validity.arm
+    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+    if validity.base_blocked:
+        return ["the arm's base lies in an obstacle"] * len(targets)
+    buried = world.in_obstacle(targets) if len(targets) else np.zeros(0, dtype=bool)
+    dist = np.hypot(targets[:, 0] - arm.base[0], targets[:, 1] - arm.base[1])
+    limit = arm.reach + arm.sensor_range
+    out: list[str | None] = []
+    for (x, y), inside, d in zip(targets.tolist(), buried.tolist(), dist.tolist()):
+        if inside:
+            out.append(f"target ({x:g}, {y:g}) lies inside an obstacle")
+        elif d > limit:
+            out.append(f"target ({x:g}, {y:g}) is {d:.1f} from the base, beyond reach + range = {limit:g}")
+        else:
+            out.append(None)
+    return out
 
 
 def get_solver(arm: Arm, world: World, options: ViewpointOptions | None = None) -> ViewpointSolver:

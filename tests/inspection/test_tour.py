@@ -166,6 +166,20 @@ def test_unseeable_points_are_reported(room):
     assert "no viewpoint" in res.reason
 
 
+def test_unseeable_points_are_reported_without_building_a_viewpoint_solver(room, monkeypatch):
+    # one round and no IK (it starts after round 1): reporting what cannot be seen must not build
+    # the viewpoint solver (a fraction of a second, spent after the run's deadline)
+    pts = np.vstack((room.inspection.points[:3], [[90.0, 150.0]]))
+    problem = dataclasses.replace(room, inspection=Inspection(points=pts))
+
+    def no_solver(*args, **kwargs):
+        raise AssertionError("a viewpoint solver was built")
+
+    monkeypatch.setattr("planner.inspection.tour.get_solver", no_solver)
+    res = plan_viewpoint_tour(problem, TourOptions(**{**SMALL, "max_iterations": 1}), np.random.default_rng(0))
+    assert res.extra["unseeable_points"] == [3] and res.extra["viewpoint_solves"] == 0
+
+
 @pytest.mark.parametrize("kwargs", [{"coverage": 0.0}, {"ik_per_point": 0}, {"connect_time_s": 0.0},
                                     {"max_iterations": 0}, {"random_samples": -1}, {"local_sigma": -1.0},
                                     {"min_improvement": 1.0}, {"route": "nope"}, {"leg_mode": "nope"},
