@@ -94,6 +94,13 @@ class RoadmapLegs:
     def __len__(self) -> int:
         return len(self.nodes)
 
+    def use_neighbours(self, neighbours: int) -> None:
+        """Join the nodes added from now on to ``neighbours`` nearest nodes (the nodes already
+        in keep their edges, and gain those of the new nodes)."""
+        if neighbours < 1:
+            raise ValueError(f"neighbours must be >= 1, got {neighbours}")
+        self.neighbours = neighbours
+
     @property
     def searched(self) -> int:
         """Legs the fallback planner found by a search (its counter)."""

@@ -191,7 +191,14 @@ class TourOptions:
     leg_mode
         The leg planner when none is passed to :func:`plan_viewpoint_tour`.
     roadmap_neighbours
-        Nearest candidates every candidate is joined to (:attr:`LegMode.ROADMAP`).
+        Nearest candidates every candidate is joined to while the coverage is not final
+        (:attr:`LegMode.ROADMAP`): few, so the first rounds are quick.
+    roadmap_final_neighbours
+        The same once the coverage is final: the cost then depends on how true the legs are (a
+        k-nearest roadmap approaches the shortest legs for ``k`` about ``e (1 + 1/d) log n``,
+        26 for 3000 candidates in 5-D). On iris_like (10 s, 10 seeds, two runs sharing the
+        machine) 24 gave a final cost median of 13.88 rad, maximum 14.81, against 14.68 and
+        19.10 with 6 throughout, at the same coverage over time; 16 gave 13.91, 32 about the same.
     roadmap_connect_iterations
         RRT-Connect iteration budget of one search between roadmap components
         (:attr:`LegMode.ROADMAP`; the roadmap and the frontier samples join most components for
@@ -249,6 +256,7 @@ class TourOptions:
     tour_passes: int = 20
     leg_mode: LegMode = LegMode.AUTO
     roadmap_neighbours: int = 6
+    roadmap_final_neighbours: int = 24
     roadmap_connect_iterations: int = 100
     roadmap_blend: float = 0.5
     searches_per_round: int = 2
@@ -273,6 +281,7 @@ class TourOptions:
                               "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds",
                               "roadmap_smooth_rounds"), 0)
         require_counts(self, ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
+                              "roadmap_final_neighbours",
                               "roadmap_connect_iterations"), 1)
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
@@ -433,6 +442,8 @@ class _TourRun:
         self.legs: LegPlanner = legs if legs is not None else DirectOrConnect(problem, options.legs, rng)
         self._choose_legs = legs is None
         self.leg_mode = LegMode.DIRECT if legs is None else None
+        #: The candidate roadmap when this run chose it (:attr:`LegMode.ROADMAP`), else ``None``.
+        self.roadmap_legs: RoadmapLegs | None = None
         self.arm, self.vis = problem.arm, problem.visibility
         self.n_pts = self.vis.n_points
         self.target_frac, self.needed_total = points_needed(problem, options.coverage)
@@ -513,7 +524,7 @@ class _TourRun:
             o = self.options
             fallback = DirectOrConnect(self.problem, replace(o.legs, connect_iterations=o.roadmap_connect_iterations),
                                        self.rng)
-            self.legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours, o.roadmap_blend)
+            self.legs = self.roadmap_legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours, o.roadmap_blend)
         elif mode is LegMode.PRM:
             self.legs = PrmLegs(self.problem, PrmLegOptions(), self.rng)
         self.leg_mode = mode
@@ -555,7 +566,10 @@ class _TourRun:
 
     def _more_candidates(self) -> None:
         """Candidates for the next round: IK for uncovered points, perturbations of the best
-        route's viewpoints, uniform samples."""
+        route's viewpoints, uniform samples (joined to more roadmap neighbours once the coverage
+        is final)."""
+        if self.roadmap_legs is not None and self.coverage_final(self.best.seen):
+            self.roadmap_legs.use_neighbours(self.options.roadmap_final_neighbours)
         self._bridge()
         if self.rounds >= self.options.ik_from_round:
             self._add_ik()

@@ -40,6 +40,22 @@ def test_roadmap_edges_join_nearest_neighbours(iris):
     assert legs.edges_checked <= 40 + 4 * 200 + 3 * 200  # first node, neighbours, bridges
 
 
+def test_nodes_added_after_use_neighbours_join_more_neighbours(iris):
+    """``use_neighbours`` raises the count for the nodes added from then on: a new node's edges
+    are checked against exactly its nearest nodes (no bridge: one component here, or the checks
+    would include the bridge's)."""
+    problem, qs = iris
+    legs = RoadmapLegs(problem, DirectOrConnect(problem, LegOptions(), np.random.default_rng(0)), neighbours=2)
+    legs.node_ids(qs[:150])
+    legs.use_neighbours(12)
+    for q in qs[150:160]:
+        before = legs.edges_checked
+        legs.node_ids(q[None])
+        assert legs.edges_checked - before >= 12  # its 12 nearest (plus any bridge tries)
+    with pytest.raises(ValueError, match="neighbours"):
+        legs.use_neighbours(0)
+
+
 def test_blended_estimates_lie_between_straight_and_shortest(iris):
     """``blend`` puts a leg's estimate between its straight-line length (0) and its shortest
     roadmap path (1); legs between components stay ``inf``."""
