@@ -13,7 +13,8 @@ with the reason. Runners know nothing about planning (see :mod:`planner.app.expe
 
 Failures: a run whose worker process dies is run once more (:data:`ATTEMPTS` in all), then
 reported as :class:`Failed` (in the local pool, a run merely in flight beside a dying one is re-run
-alone, not failed with it); a run that raises is :class:`Failed` at once. A :class:`Stop`
+alone, not failed with it; a local pool found broken while idle is replaced, at most
+:data:`IDLE_RESTARTS` times in a row); a run that raises is :class:`Failed` at once. A :class:`Stop`
 (set by a signal handler) makes :meth:`Runner.map` cancel what has not finished and return;
 finished outcomes have been yielded already.
 """
@@ -44,6 +45,9 @@ SINGLE_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS
 POLL_S = 0.2
 #: Worker deaths while a run is in flight that make it :class:`Failed`.
 ATTEMPTS = 2
+#: Local pools in a row that may be found broken before running anything (a worker killed while
+#: idle) and replaced; one more is an error.
+IDLE_RESTARTS = ATTEMPTS
 #: Prefix of a ``--scheduler`` value asking for a local Dask cluster (``local:N``).
 LOCAL_PREFIX = "local:"
 #: Seconds to wait for a remote scheduler to answer and for its first worker to join.
@@ -179,7 +183,9 @@ class PoolRunner(Runner):
     every run in flight is lost, but which of them killed it is unknown: each is charged one
     death and becomes a *suspect*. Suspects are re-run in a fresh pool one at a time, alone, so a
     second death is the run's own; a run is :class:`Failed` after :data:`ATTEMPTS` deaths, and an
-    innocent run that was merely in flight beside a dying one is not failed with it.
+    innocent run that was merely in flight beside a dying one is not failed with it. A pool found
+    broken while idle (its submission raises) is replaced, no run charged, at most
+    :data:`IDLE_RESTARTS` times in a row.
     """
 
     def __init__(self, workers: int) -> None:
@@ -242,7 +248,8 @@ class PoolRunner(Runner):
                 except BrokenProcessPool:  # it broke while idle (a worker killed between runs)
                     if not inflight:       # else the wait below finds the runs lost, and restarts it
                         idle_breaks += 1
-                        if idle_breaks > ATTEMPTS:  # new pools break before running anything
+                        if idle_breaks > IDLE_RESTARTS:  # new pools break before running anything
+                            self.close()
                             raise
                         log.warning("the worker pool broke while idle; starting a new one")
                         self.close()

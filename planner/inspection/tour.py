@@ -194,7 +194,8 @@ class TourOptions:
         Nearest candidates every candidate is joined to while the coverage is not final
         (:attr:`LegMode.ROADMAP`): few, so the first rounds are quick.
     roadmap_final_neighbours
-        The same once the coverage is final: the cost then depends on how true the legs are (a
+        The same from the first time the coverage is final on (it stays, should later candidates
+        see more): the cost then depends on how true the legs are (a
         k-nearest roadmap approaches the shortest legs for ``k`` about ``e (1 + 1/d) log n``,
         26 for 3000 candidates in 5-D). On iris_like (10 s, 10 seeds, two runs sharing the
         machine) 24 gave a final cost median of 13.88 rad, maximum 14.81, against 14.68 and
@@ -468,7 +469,8 @@ class _TourRun:
 
     @cached_property
     def unseeable_reasons(self) -> dict[int, str | None]:
-        """Point -> why no configuration can see it (``None``: it may be seeable)."""
+        """Point -> why no configuration can see it (``None``: it may be seeable): the geometry's
+        reasons, and those the viewpoint solver gives when it rejects a point unsolved."""
         reasons = reasons_unseeable(self.problem.validity, self.problem.world, self.vis.points)
         return dict(enumerate(reasons))
 
@@ -568,7 +570,7 @@ class _TourRun:
         """Candidates for the next round: IK for uncovered points, perturbations of the best
         route's viewpoints, uniform samples (joined to more roadmap neighbours once the coverage
         is final)."""
-        if self.roadmap_legs is not None and self.coverage_final(self.best.seen):
+        if self.roadmap_legs is not None and self.coverage_final(self.best.seen):  # one way: it stays
             self.roadmap_legs.use_neighbours(self.options.roadmap_final_neighbours)
         self._bridge()
         if self.rounds >= self.options.ik_from_round:
@@ -625,6 +627,9 @@ class _TourRun:
                                   deadline=self.deadline)
             if r.success:
                 found.append(r.config)
+            elif r.starts_used == 0:  # rejected unsolved: a reason only the solver knows (no valid pool)
+                self.unseeable_reasons[point] = r.reason
+                self.ik_tries[point] = self.options.ik_per_point
         if found:
             self._add(np.array(found))
 

@@ -950,12 +950,12 @@ def reasons_unseeable(validity: ArmValidity, world: World, targets: np.ndarray) 
     """Why no configuration can see each of ``targets`` ``(P, 2)`` (workspace units) for sure,
     ``None`` where one may: the base lies in an obstacle, the target does, or it lies beyond
     reach + range. Geometry only (one batch, no solver to build), so a run can report its
-    unseeable points after its deadline at no cost."""
+    unseeable points cheaply, even after its deadline."""
     arm = validity.arm
     targets = np.asarray(targets, dtype=float).reshape(-1, 2)
     if validity.base_blocked:
         return ["the arm's base lies in an obstacle"] * len(targets)
-    buried = world.in_obstacle(targets) if len(targets) else np.zeros(0, dtype=bool)
+    buried = world.in_obstacle(targets)
     dist = np.hypot(targets[:, 0] - arm.base[0], targets[:, 1] - arm.base[1])
     limit = arm.reach + arm.sensor_range
     out: list[str | None] = []

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 from planner.app import runners
-from planner.app.runners import ATTEMPTS, Failed, PoolRunner
+from planner.app.runners import ATTEMPTS, IDLE_RESTARTS, Failed, PoolRunner
 
 #: Waits a simulated run takes (a run spans several polls, as real ones do).
 STEPS = 2
@@ -29,12 +29,14 @@ class _FakePool:
         #: A pool that broke while idle: every submission raises, as the real one's does.
         self.broken = broken
         self.flight: list[list[Any]] = []  # [future, fn, item, waits left]
+        self.submitted: list[Any] = []     # every item accepted, in order
         self.beside: list[set[int]] = []   # the items in flight at every break
 
     def submit(self, fn: Any, item: Any) -> Future:
         if self.broken:
             raise BrokenProcessPool("a worker died while idle")
         fut: Future = Future()
+        self.submitted.append(item)
         self.flight.append([fut, fn, item, STEPS])
         return fut
 
@@ -95,13 +97,14 @@ def test_a_pool_broken_while_idle_is_replaced_without_losing_or_charging_a_run(
     fake["broken_first"] = broken_first
     runner = PoolRunner(2)
     runner._start()  # a pool from an earlier map, broken since (a worker killed between runs)
-    outcomes = dict(runner.map(lambda x: x * 10, list(range(5))))
-    assert outcomes == {i: i * 10 for i in range(5)}  # every run reported once, none failed
+    outcomes = list(runner.map(lambda x: x * 10, list(range(5))))
+    assert sorted(outcomes) == [(i, i * 10) for i in range(5)]  # every run reported once, none failed
     assert len(fake["pools"]) == broken_first + 1 and not fake["pools"][-1].broken
+    assert sorted(fake["pools"][-1].submitted) == list(range(5))  # each submitted once: none charged
 
 
 def test_pools_that_keep_breaking_before_any_run_are_an_error(fake: dict[str, Any]) -> None:
     fake["broken_first"] = 100
     with pytest.raises(BrokenProcessPool):
         dict(PoolRunner(2).map(lambda x: x, [1, 2]))
-    assert len(fake["pools"]) == ATTEMPTS + 1  # bounded: no endless restarts
+    assert len(fake["pools"]) == IDLE_RESTARTS + 1  # bounded: no endless restarts

@@ -41,9 +41,9 @@ def test_roadmap_edges_join_nearest_neighbours(iris):
 
 
 def test_nodes_added_after_use_neighbours_join_more_neighbours(iris):
-    """``use_neighbours`` raises the count for the nodes added from then on: a new node's edges
-    are checked against exactly its nearest nodes (no bridge: one component here, or the checks
-    would include the bridge's)."""
+    """``use_neighbours`` raises the count for the nodes added from then on: each new node is
+    checked against at least its 12 nearest nodes (more when a bridge between components is
+    tried too); with 2 neighbours it was 2."""
     problem, qs = iris
     legs = RoadmapLegs(problem, DirectOrConnect(problem, LegOptions(), np.random.default_rng(0)), neighbours=2)
     legs.node_ids(qs[:150])

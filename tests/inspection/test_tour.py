@@ -15,7 +15,6 @@ from planner.core.pathcheck import check_path
 from planner.core.problem import Goal, Inspection
 from planner.core.result import Status
 from planner.files.problem_file import load_problem
-from planner.inspection.candidate_roadmap import RoadmapLegs
 from planner.inspection.legs import DirectOrConnect, LegPlanner
 from planner.inspection.routing import RouteMethod
 from planner.inspection.tour import LegMode, TourOptions, plan_viewpoint_tour
@@ -179,18 +178,6 @@ def test_unseeable_points_are_reported_without_building_a_viewpoint_solver(room,
     monkeypatch.setattr("planner.inspection.tour.get_solver", no_solver)
     res = plan_viewpoint_tour(problem, TourOptions(**{**SMALL, "max_iterations": 1}), np.random.default_rng(0))
     assert res.extra["unseeable_points"] == [3] and res.extra["viewpoint_solves"] == 0
-
-
-def test_the_candidate_roadmap_gets_more_neighbours_once_the_coverage_is_final(monkeypatch):
-    # iris_like's dense pool picks the candidate roadmap; a 30 % target is final after round 1
-    iris = load_problem(ROOT / "problems" / "iris_like.json")
-    calls = []
-    monkeypatch.setattr(RoadmapLegs, "use_neighbours", lambda self, k: calls.append((len(self), k)))
-    options = TourOptions(coverage=0.3, max_iterations=3, improve_rounds=5, roadmap_final_neighbours=17, **SLOW_OK)
-    res = plan_viewpoint_tour(iris, options, np.random.default_rng(0))
-    assert res.solved and res.extra["legs"] == "roadmap"
-    assert calls and all(k == 17 for _, k in calls)
-    assert len(calls) == res.iterations  # after every round: the coverage was final from the first on
 
 
 @pytest.mark.parametrize("kwargs", [{"coverage": 0.0}, {"ik_per_point": 0}, {"connect_time_s": 0.0},

@@ -13,6 +13,7 @@ from planner.core.pathcheck import check_path
 from planner.files.problem_file import load_problem
 from planner.inspection.candidate_roadmap import RoadmapLegs
 from planner.inspection.tour import COVERAGE_FIRST_GAP, LegMode, TourOptions, _TourRun, plan_viewpoint_tour
+from planner.inspection.viewpoint import ViewpointResult
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Caps generous enough that only the counts bind.
@@ -92,3 +93,50 @@ def test_coverage_first_ends_when_a_round_gains_nothing(iris):
     run.last_gain = False
     run._add_ik()
     assert run.ik_solves == SMALL["ik_per_round"]
+
+
+def test_the_candidate_roadmap_takes_more_neighbours_once_the_coverage_is_final(iris):
+    """New candidates join the candidate roadmap by ``roadmap_neighbours`` while the coverage is
+    still being collected, and by ``roadmap_final_neighbours`` from the first round it is final."""
+    run = _TourRun(iris, TourOptions(roadmap_final_neighbours=17, **SMALL), np.random.default_rng(0), 0.0,
+                   Deadline.until(1e18), None)
+    run._pick_legs(1.0)
+    legs = run.roadmap_legs
+    assert isinstance(legs, RoadmapLegs) and legs.neighbours == TourOptions().roadmap_neighbours
+    run._offer(run.start[None], run.pool.seen[0])
+    run._add_uniform(400)
+    run._reachable(run.pool.allowed())  # every candidate so far is a node
+    first = legs.edges_checked, len(legs)
+    run._more_candidates()  # the candidates see much more than the best path: not final
+    assert legs.neighbours == TourOptions().roadmap_neighbours
+    rate_before = (legs.edges_checked - first[0]) / (len(legs) - first[1])
+    run._offer(run.start[None], run.pool.seen_by_any())  # a stand-in best path seeing all they see
+    run.ik_tries[:] = run.options.ik_per_point  # and nothing left for IK to try: final
+    assert run.coverage_final(run.best.seen)
+    before = legs.edges_checked, len(legs)
+    run._more_candidates()
+    assert legs.neighbours == 17
+    rate_after = (legs.edges_checked - before[0]) / (len(legs) - before[1])
+    assert rate_after > 2 * rate_before  # edges checked per new node (each pair once)
+
+
+class _RejectingSolver:
+    """A viewpoint solver that rejects every point unsolved, as one whose sampling found no valid
+    configuration does."""
+
+    def solve(self, target, q_ref=None, rng=None, deadline=None):
+        return ViewpointResult(None, False, float("inf"), 0.0, 0, 0, "", reason="no valid pool")
+
+
+def test_points_the_solver_rejects_unsolved_count_as_unseeable(iris):
+    """A reason only the solver knows makes the point unseeable: it is reported, and IK does not
+    try it again."""
+    run = _ahead_run(iris)
+    run._offer(run.start[None], run.pool.seen_by_any())  # IK runs now (nothing ahead)
+    run.__dict__["solver"] = _RejectingSolver()
+    todo = np.flatnonzero(~run.pool.seen_by_any(allowed_only=True) & (run.ik_tries < run.options.ik_per_point))
+    run._add_ik()
+    tried = [i for i in todo if run.unseeable_reasons[int(i)] == "no valid pool"]
+    assert len(tried) == SMALL["ik_per_round"]
+    assert (run.ik_tries[tried] == run.options.ik_per_point).all()
+    assert set(tried) <= set(run.finish().extra["unseeable_points"])
