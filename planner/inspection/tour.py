@@ -627,8 +627,8 @@ class _TourRun:
                                   deadline=self.deadline)
             if r.success:
                 found.append(r.config)
-            elif r.starts_used == 0:  # rejected unsolved: a reason only the solver knows (no valid pool)
-                self.unseeable_reasons[point] = r.reason
+            elif (why := self.solver.unreachable_reason(self.vis.points[point])) is not None:
+                self.unseeable_reasons[point] = why  # a reason only the solver knows (no valid sample)
                 self.ik_tries[point] = self.options.ik_per_point
         if found:
             self._add(np.array(found))

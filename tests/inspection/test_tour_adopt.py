@@ -122,21 +122,29 @@ def test_the_candidate_roadmap_takes_more_neighbours_once_the_coverage_is_final(
 
 class _RejectingSolver:
     """A viewpoint solver that rejects every point unsolved, as one whose sampling found no valid
-    configuration does."""
+    configuration does; with ``reason=None`` it fails every solve for another cause (a deadline)."""
+
+    def __init__(self, reason: str | None) -> None:
+        self.reason = reason
 
     def solve(self, target, q_ref=None, rng=None, deadline=None):
-        return ViewpointResult(None, False, float("inf"), 0.0, 0, 0, "", reason="no valid pool")
+        return ViewpointResult(None, False, float("inf"), 0.0, 0, 0, "", reason=self.reason or "deadline")
+
+    def unreachable_reason(self, target):
+        return self.reason
 
 
-def test_points_the_solver_rejects_unsolved_count_as_unseeable(iris):
+@pytest.mark.parametrize("reason", ["no valid pool", None])
+def test_points_the_solver_rejects_unsolved_count_as_unseeable(iris, reason):
     """A reason only the solver knows makes the point unseeable: it is reported, and IK does not
-    try it again."""
+    try it again; a solve that merely failed leaves the point seeable."""
     run = _ahead_run(iris)
     run._offer(run.start[None], run.pool.seen_by_any())  # IK runs now (nothing ahead)
-    run.__dict__["solver"] = _RejectingSolver()
+    run.__dict__["solver"] = _RejectingSolver(reason)
     todo = np.flatnonzero(~run.pool.seen_by_any(allowed_only=True) & (run.ik_tries < run.options.ik_per_point))
+    unseeable_before = set(run.finish().extra["unseeable_points"])
     run._add_ik()
-    tried = [i for i in todo if run.unseeable_reasons[int(i)] == "no valid pool"]
-    assert len(tried) == SMALL["ik_per_round"]
-    assert (run.ik_tries[tried] == run.options.ik_per_point).all()
-    assert set(tried) <= set(run.finish().extra["unseeable_points"])
+    assert run.ik_solves == SMALL["ik_per_round"]
+    marked = [int(i) for i in todo if run.unseeable_reasons[int(i)] == "no valid pool"]
+    assert len(marked) == (SMALL["ik_per_round"] if reason else 0)
+    assert set(run.finish().extra["unseeable_points"]) == unseeable_before | set(marked)
