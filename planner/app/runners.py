@@ -252,8 +252,7 @@ class PoolRunner(Runner):
                             self.close()
                             raise
                         log.warning("the worker pool broke while idle; starting a new one")
-                        self.close()
-                        pool = self._start()
+                        pool = self._restart()
                         continue
                 done, _ = wait(inflight, timeout=POLL_S, return_when=FIRST_COMPLETED)
                 broken = []
@@ -274,8 +273,7 @@ class PoolRunner(Runner):
                 broken += inflight.values()
                 inflight.clear()
                 log.warning("a worker process died; %d run(s) in flight lost with it", len(broken))
-                self.close()
-                pool = self._start()
+                pool = self._restart()
                 for i in sorted(broken):
                     deaths[i] += 1
                     if deaths[i] >= ATTEMPTS:
@@ -285,6 +283,11 @@ class PoolRunner(Runner):
         finally:
             if inflight:
                 self.close()
+
+    def _restart(self) -> ProcessPoolExecutor:
+        """A fresh pool in place of a broken one."""
+        self.close()
+        return self._start()
 
     def _submit(self, pool: ProcessPoolExecutor, fn: Callable[[Any], Any], items: Sequence[Any],
                 pending: deque[int], suspects: deque[int], inflight: dict[Future, int],

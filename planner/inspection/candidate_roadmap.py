@@ -69,9 +69,8 @@ class RoadmapLegs:
 
     def __init__(self, problem: Problem, fallback: LegPlanner, neighbours: int = DEFAULT_NEIGHBOURS,
                  blend: float = 1.0) -> None:
-        if neighbours < 1:
-            raise ValueError(f"neighbours must be >= 1, got {neighbours}")
-        self.problem, self.fallback, self.neighbours = problem, fallback, neighbours
+        self.problem, self.fallback = problem, fallback
+        self.use_neighbours(neighbours)
         if not 0.0 <= blend <= 1.0:
             raise ValueError(f"blend must be a fraction in [0, 1], got {blend}")
         self.blend = blend

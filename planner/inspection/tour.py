@@ -443,8 +443,6 @@ class _TourRun:
         self.legs: LegPlanner = legs if legs is not None else DirectOrConnect(problem, options.legs, rng)
         self._choose_legs = legs is None
         self.leg_mode = LegMode.DIRECT if legs is None else None
-        #: The candidate roadmap when this run chose it (:attr:`LegMode.ROADMAP`), else ``None``.
-        self.roadmap_legs: RoadmapLegs | None = None
         self.arm, self.vis = problem.arm, problem.visibility
         self.n_pts = self.vis.n_points
         self.target_frac, self.needed_total = points_needed(problem, options.coverage)
@@ -461,6 +459,12 @@ class _TourRun:
         self.fixed_cost: float | None = None
         #: Whether the last round raised the best path's coverage.
         self.last_gain = True
+
+    @property
+    def roadmap_legs(self) -> RoadmapLegs | None:
+        """The candidate roadmap when this run chose it (:attr:`LegMode.ROADMAP`), else ``None``."""
+        legs = self.legs
+        return legs if self.leg_mode is LegMode.ROADMAP and isinstance(legs, RoadmapLegs) else None
 
     @cached_property
     def solver(self) -> ViewpointSolver:
@@ -526,7 +530,7 @@ class _TourRun:
             o = self.options
             fallback = DirectOrConnect(self.problem, replace(o.legs, connect_iterations=o.roadmap_connect_iterations),
                                        self.rng)
-            self.legs = self.roadmap_legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours, o.roadmap_blend)
+            self.legs = RoadmapLegs(self.problem, fallback, o.roadmap_neighbours, o.roadmap_blend)
         elif mode is LegMode.PRM:
             self.legs = PrmLegs(self.problem, PrmLegOptions(), self.rng)
         self.leg_mode = mode

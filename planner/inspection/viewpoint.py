@@ -958,14 +958,11 @@ def reasons_unseeable(validity: ArmValidity, world: World, targets: np.ndarray) 
     buried = world.in_obstacle(targets)
     dist = np.hypot(targets[:, 0] - arm.base[0], targets[:, 1] - arm.base[1])
     limit = arm.reach + arm.sensor_range
-    out: list[str | None] = []
-    for (x, y), inside, d in zip(targets.tolist(), buried.tolist(), dist.tolist()):
-        if inside:
-            out.append(f"target ({x:g}, {y:g}) lies inside an obstacle")
-        elif d > limit:
-            out.append(f"target ({x:g}, {y:g}) is {d:.1f} from the base, beyond reach + range = {limit:g}")
-        else:
-            out.append(None)
+    out: list[str | None] = [None] * len(targets)
+    for i in np.flatnonzero(buried | (dist > limit)).tolist():  # messages for the few flagged only
+        x, y = targets[i].tolist()
+        out[i] = (f"target ({x:g}, {y:g}) lies inside an obstacle" if buried[i] else
+                  f"target ({x:g}, {y:g}) is {dist[i]:.1f} from the base, beyond reach + range = {limit:g}")
     return out
 
 
