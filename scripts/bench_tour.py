@@ -8,6 +8,9 @@ Three parts, each one function; every path is re-checked with :func:`planner.cor
     ``extra["progress"]`` the coverage of the best path at 1, 5 and 10 s as a percentage of the
     *viewable* points (the points some configuration sees: the union of a dense uniform sample
     and of every run's seen points), its cost then, and the final cost.
+    The runs take ``--seeds`` seeds from ``--first-seed`` on. Seeds 0-9 tuned the tour's
+    defaults, so seeds from 10 on are the held-out measure (on iris_like their final cost median
+    is 14.2 rad against 13.6-13.8 for seeds 0-9).
 ``room``
     ``problems/room_inspection.json`` (joints metric) with the default options over
     ``--room-seeds`` seeds: full-coverage count, median planning time and cost; with
@@ -22,7 +25,7 @@ Three parts, each one function; every path is re-checked with :func:`planner.cor
 Usage::
 
     python scripts/bench_tour.py [--parts iris room routers] [--scenes P.json ...] [--seeds 10]
-        [--iris-time 10] [--room-seeds 50] [--baseline FILE] [--router-seeds 10]
+        [--first-seed 0] [--iris-time 10] [--room-seeds 50] [--baseline FILE] [--router-seeds 10]
 """
 
 from __future__ import annotations
@@ -76,24 +79,25 @@ def at(progress: list[list[float]], t: float) -> tuple[float, float]:
     return (before[-1][1], before[-1][2]) if before else (0.0, float("inf"))
 
 
-def iris_part(scenes: list[Path], seeds: int, cap: float) -> None:
-    """Anytime coverage and cost on every scene."""
+def iris_part(scenes: list[Path], seeds: range, cap: float) -> None:
+    """Anytime coverage and cost on every scene, one run per seed in ``seeds``."""
     for path in scenes:
         problem = load_problem(path)
         view = viewable(problem, np.random.default_rng(12345))
         runs: list[dict[str, Any]] = []
-        for seed in range(seeds):
+        for seed in seeds:
             res = plan_viewpoint_tour(problem, TourOptions(max_time_s=cap, **ANYTIME), np.random.default_rng(seed))
             rep = check_path(problem, res.path)
             view |= np.isin(np.arange(problem.n_points), rep.seen)
-            runs.append({"res": res, "rep": rep})
+            runs.append({"seed": seed, "res": res, "rep": rep})
         n_view = int(view.sum())
         log.info("%s (%s metric): %d of %d points viewable", problem.name, problem.cost_metric.value, n_view,
                  problem.n_points)
-        for k, run in enumerate(runs):
+        for run in runs:
             res, rep = run["res"], run["rep"]
             marks = [at(res.extra["progress"], t) for t in CHECKPOINTS]
-            log.info("  seed %d: valid %s legs %s | %s | final %.1f %% cost %.2f", k, rep.valid, res.extra.get("legs"),
+            log.info("  seed %d: valid %s legs %s | %s | final %.1f %% cost %.2f", run["seed"], rep.valid,
+                     res.extra.get("legs"),
                      "  ".join(f"{t:g}s {100 * c * problem.n_points / n_view:5.1f} % {k_:.2f}"
                                for t, (c, k_) in zip(CHECKPOINTS, marks)),
                      100 * rep.coverage * problem.n_points / n_view, rep.cost)
@@ -198,6 +202,8 @@ def main() -> None:
     parser.add_argument("--parts", nargs="+", default=["iris", "room", "routers"], choices=["iris", "room", "routers"])
     parser.add_argument("--scenes", nargs="+", type=Path, default=[REPO / "problems" / "iris_like.json"])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="first seed of the iris part (seeds 0-9 tuned the tour's defaults; 10 on are held out)")
     parser.add_argument("--iris-time", type=float, default=10.0)
     parser.add_argument("--room-seeds", type=int, default=50)
     parser.add_argument("--baseline", type=Path, default=None)
@@ -209,7 +215,7 @@ def main() -> None:
     if "room" in args.parts:
         room_part(args.room_seeds, args.baseline)
     if "iris" in args.parts:
-        iris_part(args.scenes, args.seeds, args.iris_time)
+        iris_part(args.scenes, range(args.first_seed, args.first_seed + args.seeds), args.iris_time)
 
 
 if __name__ == "__main__":
