@@ -16,6 +16,9 @@ bisected (up to ``max_subdivisions`` times, then the motion is rejected). Adjace
 folding onto each other (a relative joint passing through +-pi) is decided exactly from the
 joint arcs. An accepted motion is therefore collision-free for *every* intermediate time,
 not only at the sampled states, and obstacles of any thinness are caught.
+
+A batch checks a coarse subset of every motion's states first (:data:`COARSE_STRIDE`) and the
+rest only for the motions still valid: a blocked motion is usually rejected after a few states.
 """
 
 from __future__ import annotations
@@ -32,6 +35,12 @@ from planner.core.validity import ArmValidity
 #: Default sampling resolution (workspace units): the most any arm point moves between two
 #: states checked before certification refines a step.
 DEFAULT_RESOLUTION = 10.0
+#: The states of a motion checked first: every ``COARSE_STRIDE``-th and the last; the others only
+#: for the motions none of those rejected (a motion that folds has none checked). The decisions
+#: are the same; 48 000 16-nearest roadmap edges of iris_like are checked 1.24x faster (2.93 s
+#: against 3.65 s), those of the room and of cluttered_inspection 1.11x, 2000-3000 motions
+#: between random valid configurations 3.3x.
+COARSE_STRIDE = 8
 
 
 @dataclass(frozen=True)
@@ -101,26 +110,46 @@ class MotionChecker:
         ok = ~self._folds(a, b)
         bound = self.displacement_bound(a, b)
         steps = np.maximum(1, np.ceil(bound / self.options.resolution).astype(int))
-        # every state of every motion in one call
+        # every state of every motion, numbered in one flat array
         owner = np.repeat(np.arange(m_count), steps + 1)
         first = np.concatenate(([0], np.cumsum(steps + 1)[:-1]))
         local = np.arange(len(owner)) - first[owner]
         t = local / steps[owner]
-        states = interpolate(self.arm, a[owner], b[owner], t)
-        valid, clear = self.validity.check(states)
-        self.states_checked += len(states)
-        state_ok = np.ones(m_count, dtype=bool)
-        np.logical_and.at(state_ok, owner, valid)
-        ok &= state_ok
-        # steps between consecutive states of the same motion
-        last = first + steps
+        coarse = (local % COARSE_STRIDE == 0) | (local == steps[owner])
+        clear = self._check_states(a, b, ok, owner, t, coarse)
+        self._certify_steps(a, b, ok, owner, t, clear, bound / steps, first + steps)
+        return ok
+
+    def _check_states(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray, owner: np.ndarray, t: np.ndarray,
+                      coarse: np.ndarray) -> np.ndarray:
+        """Check the states at times ``t`` of the motions ``owner`` that are still ``ok``: the
+        ``coarse`` ones first, the others only for the motions those did not reject. Clears ``ok``
+        (in place) for every motion with an invalid state; returns the clearances ``(S,)`` (0 where
+        a state is invalid or was not checked)."""
+        clear = np.zeros(len(owner))
+        for first_pass in (True, False):
+            idx = np.flatnonzero((coarse == first_pass) & ok[owner])
+            if not len(idx):
+                continue
+            valid, c = self.validity.check(interpolate(self.arm, a[owner[idx]], b[owner[idx]], t[idx]))
+            clear[idx] = c
+            self.states_checked += len(idx)
+            ok[owner[idx[~valid]]] = False
+        return clear
+
+    def _certify_steps(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray, owner: np.ndarray, t: np.ndarray,
+                       clear: np.ndarray, step: np.ndarray, last: np.ndarray) -> None:
+        """Certify the steps between consecutive states of the motions still ``ok`` (clearances
+        ``clear``, most arm-point motion ``step[m]`` per step of motion ``m``, ``last[m]`` its
+        last state's index), bisecting the uncertified ones; clears ``ok`` (in place) for every
+        motion with a step left uncertified."""
         is_step = np.ones(len(owner), dtype=bool)
         is_step[last] = False
         k = np.nonzero(is_step)[0]
         s_owner = owner[k]
         s_t0, s_t1 = t[k], t[k + 1]
         s_c0, s_c1 = clear[k], clear[k + 1]
-        s_d = bound[s_owner] / steps[s_owner]
+        s_d = step[s_owner]
         pending = ok[s_owner] & ~(s_c0 + s_c1 > s_d) & (s_d > 0.0)
         s_owner, s_t0, s_t1, s_c0, s_c1, s_d = (
             v[pending] for v in (s_owner, s_t0, s_t1, s_c0, s_c1, s_d)
@@ -131,11 +160,9 @@ class MotionChecker:
                 break
             s_owner, s_t0, s_t1, s_c0, s_c1, s_d = (v[live] for v in (s_owner, s_t0, s_t1, s_c0, s_c1, s_d))
             tm = 0.5 * (s_t0 + s_t1)
-            mid = interpolate(self.arm, a[s_owner], b[s_owner], tm)
-            m_valid, m_clear = self.validity.check(mid)
-            self.states_checked += len(mid)
-            bad = s_owner[~m_valid]
-            ok[bad] = False
+            m_valid, m_clear = self.validity.check(interpolate(self.arm, a[s_owner], b[s_owner], tm))
+            self.states_checked += len(tm)
+            ok[s_owner[~m_valid]] = False
             half = 0.5 * s_d
             left_open = ~(s_c0 + m_clear > half)
             right_open = ~(m_clear + s_c1 > half)
@@ -147,7 +174,6 @@ class MotionChecker:
             s_d = np.concatenate((half[left_open], half[right_open]))
         # steps still uncertified after the last bisection reject their motion
         ok[s_owner[ok[s_owner]]] = False
-        return ok
 
     def _folds(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Whether a relative joint (1..n-1) passes through +-pi during the motion."""

@@ -1,4 +1,5 @@
-"""Certified motion validity: thin obstacles between samples, folds, shortest arcs, batches."""
+"""Certified motion validity: thin obstacles between samples, folds, shortest arcs, batches, the
+coarse-first check order."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from random_worlds import arms, worlds
 
 from planner.core.arm import Arm
 from planner.core.metrics import interpolate, joint_delta
-from planner.core.motion_check import DEFAULT_RESOLUTION, MotionChecker, MotionOptions
+from planner.core.motion_check import COARSE_STRIDE, DEFAULT_RESOLUTION, MotionChecker, MotionOptions
 from planner.core.validity import ArmValidity
 from planner.core.world import World
 
@@ -182,6 +183,61 @@ def test_accepted_motions_are_free_and_free_motions_are_mostly_accepted(cluttere
     # and it rarely rejects a free one (it may: a motion grazing an obstacle within the
     # refined step cannot be certified)
     assert free.sum() >= 100 and accepted[free].mean() >= 0.9
+
+
+def certified_by_definition(mc: MotionChecker, a: np.ndarray, b: np.ndarray) -> bool:
+    """The guarantee for ONE motion that cannot fold, in plain recursion: every state at the
+    resolution is valid, and every step is certified by the clearances of its ends within
+    ``max_subdivisions`` bisections."""
+    bound = float(mc.displacement_bound(a, b))
+    steps = max(1, math.ceil(bound / mc.options.resolution))
+
+    def states(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return mc.validity.check(interpolate(mc.arm, np.repeat(a[None], len(t), 0), np.repeat(b[None], len(t), 0), t))
+
+    def step_free(t0: float, t1: float, c0: float, c1: float, d: float, depth: int) -> bool:
+        if c0 + c1 > d or d <= 0.0:
+            return True
+        if depth == mc.options.max_subdivisions:
+            return False
+        tm = 0.5 * (t0 + t1)
+        valid, clear = states(np.array([tm]))
+        return bool(valid[0]) and step_free(t0, tm, c0, clear[0], 0.5 * d, depth + 1) and step_free(
+            tm, t1, clear[0], c1, 0.5 * d, depth + 1)
+
+    t = np.arange(steps + 1) / steps
+    valid, clear = states(t)
+    return bool(valid.all()) and all(step_free(t[k], t[k + 1], clear[k], clear[k + 1], bound / steps, 0)
+                                     for k in range(steps))
+
+
+def test_batch_decisions_are_the_definitions(cluttered_motion) -> None:
+    """Checking the coarse states first (and skipping the rest of a rejected motion) decides every
+    motion as the definition does, on a mix of free, blocked and refined motions."""
+    mc = cluttered_motion.motion
+    rng = np.random.default_rng(3)
+    q = np.column_stack((rng.uniform(0.0, 0.5 * math.pi, 8000), rng.uniform(-1.8, 1.8, (8000, 3))))
+    a = q[cluttered_motion.validity.is_valid(q)][:300]
+    assert len(a) == 300
+    b = a + rng.uniform(-0.3, 0.3, size=a.shape)  # relative joints stay inside (-2.1, 2.1): no fold
+    batch = mc.motions_valid(a, b)
+    unrefined = MotionChecker(mc.validity, MotionOptions(mc.options.resolution, max_subdivisions=0))
+    # both kinds, and accepted ones that need bisection (64 and 22 of 300), so the comparison has teeth
+    assert 50 <= batch.sum() <= 250 and unrefined.motions_valid(a, b).sum() < batch.sum() - 20
+    assert batch.tolist() == [certified_by_definition(mc, x, y) for x, y in zip(a, b)]
+
+
+def test_a_motion_rejected_by_a_coarse_state_is_not_checked_further() -> None:
+    # the link sweeps 3 rad (300 units of tip motion: 31 states at resolution 10) and meets a
+    # sliver at 0.8 rad, state 8, one of the coarse states
+    mc = checker(LINK, sliver(0.8, 50.0, 20.0))
+    assert not mc.motion_valid(np.array([0.0]), np.array([3.0]))
+    coarse = len(set(range(0, 31, COARSE_STRIDE)) | {30})
+    assert COARSE_STRIDE > 1 and mc.states_checked == coarse < 31
+    # a motion that folds is rejected without checking a state
+    folding = checker(Arm(links=(50.0, 50.0), base=(150.0, 150.0)))
+    assert not folding.motion_valid(np.array([0.0, 3.0]), np.array([0.0, -3.0]))
+    assert folding.states_checked == 0
 
 
 def test_path_valid(room_motion) -> None:
