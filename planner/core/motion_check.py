@@ -75,6 +75,12 @@ class MotionChecker:
         The state checker.
     options
         Sampling and certification options.
+
+    Attributes
+    ----------
+    states_checked
+        States passed to the state checker so far (the work done: the states of a motion
+        rejected in the first pass, or one that folds, are not all counted).
     """
 
     def __init__(self, validity: ArmValidity, options: MotionOptions | None = None) -> None:
@@ -122,10 +128,11 @@ class MotionChecker:
 
     def _check_states(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray, owner: np.ndarray, t: np.ndarray,
                       coarse: np.ndarray) -> np.ndarray:
-        """Check the states at times ``t`` of the motions ``owner`` that are still ``ok``: the
-        ``coarse`` ones first, the others only for the motions those did not reject. Clears ``ok``
-        (in place) for every motion with an invalid state; returns the clearances ``(S,)`` (0 where
-        a state is invalid or was not checked)."""
+        """Check the states of the motions still ``ok`` (``(M,)``, cleared in place for every motion
+        with an invalid state): state ``s`` of motion ``owner[s]`` at time ``t[s]`` in ``[0, 1]``
+        (dimensionless), the ``coarse`` ones ``(S,)`` first, the others only for the motions those
+        did not reject. Returns the clearances ``(S,)`` (workspace units; 0 where a state is
+        invalid or was not checked, which only happens for a rejected motion)."""
         clear = np.zeros(len(owner))
         for first_pass in (True, False):
             idx = np.flatnonzero((coarse == first_pass) & ok[owner])
@@ -139,10 +146,11 @@ class MotionChecker:
 
     def _certify_steps(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray, owner: np.ndarray, t: np.ndarray,
                        clear: np.ndarray, step: np.ndarray, last: np.ndarray) -> None:
-        """Certify the steps between consecutive states of the motions still ``ok`` (clearances
-        ``clear``, most arm-point motion ``step[m]`` per step of motion ``m``, ``last[m]`` its
-        last state's index), bisecting the uncertified ones; clears ``ok`` (in place) for every
-        motion with a step left uncertified."""
+        """Certify the steps between consecutive states of the motions still ``ok`` (``(M,)``,
+        cleared in place for every motion with a step left uncertified), bisecting the uncertified
+        ones: ``owner``, ``t`` and ``clear`` (workspace units) per state as from
+        :meth:`_check_states`, ``step[m]`` the most any arm point moves in one step of motion ``m``
+        (workspace units), ``last[m]`` the index of its last state."""
         is_step = np.ones(len(owner), dtype=bool)
         is_step[last] = False
         k = np.nonzero(is_step)[0]

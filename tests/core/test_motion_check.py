@@ -211,20 +211,28 @@ def certified_by_definition(mc: MotionChecker, a: np.ndarray, b: np.ndarray) -> 
                                      for k in range(steps))
 
 
-def test_batch_decisions_are_the_definitions(cluttered_motion) -> None:
+@pytest.mark.parametrize(("max_subdivisions", "least_accepted"), [(8, 40), (0, 12)])
+def test_batch_decisions_are_the_definitions(cluttered_motion, max_subdivisions: int, least_accepted: int) -> None:
     """Checking the coarse states first (and skipping the rest of a rejected motion) decides every
-    motion as the definition does, on a mix of free, blocked and refined motions."""
-    mc = cluttered_motion.motion
+    motion as the definition does, on a mix of free, blocked and refined motions, short and long;
+    without bisection every step rests on the clearances of both passes' states."""
+    mc = MotionChecker(cluttered_motion.validity, MotionOptions(cluttered_motion.motion.options.resolution,
+                                                                max_subdivisions))
     rng = np.random.default_rng(3)
     q = np.column_stack((rng.uniform(0.0, 0.5 * math.pi, 8000), rng.uniform(-1.8, 1.8, (8000, 3))))
     a = q[cluttered_motion.validity.is_valid(q)][:300]
     assert len(a) == 300
-    b = a + rng.uniform(-0.3, 0.3, size=a.shape)  # relative joints stay inside (-2.1, 2.1): no fold
+    # relative joints stay inside (-2.1, 2.1): no fold; a third of the motions are 3x longer
+    b = a + rng.uniform(-0.3, 0.3, size=a.shape) * np.where(np.arange(300) % 3 == 0, 3.0, 1.0)[:, None]
     batch = mc.motions_valid(a, b)
-    unrefined = MotionChecker(mc.validity, MotionOptions(mc.options.resolution, max_subdivisions=0))
-    # both kinds, and accepted ones that need bisection (64 and 22 of 300), so the comparison has teeth
-    assert 50 <= batch.sum() <= 250 and unrefined.motions_valid(a, b).sum() < batch.sum() - 20
+    # both kinds, so the comparison has teeth (45 / 17 of 300 accepted with / without bisection)
+    assert least_accepted <= batch.sum() <= 250
     assert batch.tolist() == [certified_by_definition(mc, x, y) for x, y in zip(a, b)]
+    # folding motions in the same batch are rejected and change no other decision
+    fold_a, fold_b = a[:5].copy(), a[:5].copy()
+    fold_a[:, 1], fold_b[:, 1] = 3.0, -3.0
+    mixed = mc.motions_valid(np.vstack((fold_a, a)), np.vstack((fold_b, b)))
+    assert not mixed[:5].any() and mixed[5:].tolist() == batch.tolist()
 
 
 def test_a_motion_rejected_by_a_coarse_state_is_not_checked_further() -> None:
@@ -238,6 +246,9 @@ def test_a_motion_rejected_by_a_coarse_state_is_not_checked_further() -> None:
     folding = checker(Arm(links=(50.0, 50.0), base=(150.0, 150.0)))
     assert not folding.motion_valid(np.array([0.0, 3.0]), np.array([0.0, -3.0]))
     assert folding.states_checked == 0
+    # an accepted motion has every state checked: the second pass runs
+    free = checker(LINK)
+    assert free.motion_valid(np.array([0.0]), np.array([3.0])) and free.states_checked == 31
 
 
 def test_path_valid(room_motion) -> None:
