@@ -259,21 +259,45 @@ class Visibility:
 
     def seen_from(self, joints: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """As :meth:`seen`, from precomputed joint positions ``(B, n + 1, 2)`` and headings ``(B,)``."""
-        ee = joints[:, -1, :]
-        dx = self.points[None, :, 0] - ee[:, 0, None]
-        dy = self.points[None, :, 1] - ee[:, 1, None]
-        dist2 = dx * dx + dy * dy
-        r = self.arm.sensor_range
-        cand = dist2 <= r * r
-        bearing = np.arctan2(dy, dx)
-        off = np.abs(wrap_angle(bearing - heading[:, None]))
-        cand &= (off <= 0.5 * self.arm.fov) | (dist2 == 0.0)
+        cand, bearing = self._in_view(joints[:, -1, None, :], heading[:, None], self.points[None])
         cand &= ~self._buried[None, :]
         bi, pi = np.nonzero(cand)
         if len(bi) and self._screen is not None:
             blocked = self._screen.blocked(joints, bearing[bi, pi], bi, pi)
             cand[bi[blocked], pi[blocked]] = False
         return cand
+
+    def sees(self, q: np.ndarray, rows: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Whether configuration ``q[rows[k]]`` sees point ``points[k]``, for every pair ``k``.
+
+        The same test as :meth:`seen` on just the pairs asked for (cheaper when each configuration
+        is asked about a few points). ``q`` is ``(B, n)`` (radians), ``rows`` and ``points`` are
+        index arrays of one length ``K``; returns ``(K,)`` booleans.
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        rows, points = np.asarray(rows, dtype=int).ravel(), np.asarray(points, dtype=int).ravel()
+        order = np.argsort(rows, kind="stable")  # the occlusion screen takes its rows sorted
+        bi, pi = rows[order], points[order]
+        joints = self.arm.joint_positions(q)
+        ok, bearing = self._in_view(joints[bi, -1, :], self.arm.heading(q)[bi], self.points[pi])
+        ok &= ~self._buried[pi]
+        live = np.nonzero(ok)[0]
+        if len(live) and self._screen is not None:
+            ok[live[self._screen.blocked(joints, bearing[live], bi[live], pi[live])]] = False
+        out = np.empty_like(ok)
+        out[order] = ok
+        return out
+
+    def _in_view(self, ee: np.ndarray, heading: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Range and field of view, broadcast over cameras ``ee`` (``(..., 2)``), their headings
+        (radians) and ``points`` (``(..., 2)``): whether each point is in view (a point at the
+        camera always is), and its bearing from the camera (radians)."""
+        dx, dy = points[..., 0] - ee[..., 0], points[..., 1] - ee[..., 1]
+        dist2 = dx * dx + dy * dy
+        r = self.arm.sensor_range
+        bearing = np.arctan2(dy, dx)
+        off = np.abs(wrap_angle(bearing - heading))
+        return (dist2 <= r * r) & ((off <= 0.5 * self.arm.fov) | (dist2 == 0.0)), bearing
 
     def first_seen(self, configs: np.ndarray) -> np.ndarray:
         """For every point, the index of the first waypoint of a path that sees it (``-1``: none)."""

@@ -32,7 +32,13 @@ best path from its first round on:
    it at once); kept when it lowers the cost in the scene's metric. With the roadmap, the best
    path is *adopted*: its waypoints join the pool and its motions the roadmap, and the next
    route starts from it, so later rounds improve on the shortcut path rather than re-derive it.
-6. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
+6. **Swap.** In the last ``swap_share`` of the run's time, once the coverage is final, every
+   round that changed the best path is followed by a phase of view swaps on it
+   (:mod:`planner.inspection.view_swap`: a stretch of the path replaced by one pool candidate or
+   local sample that sees what only that stretch sees, on true leg costs), each pass shortcut;
+   the result is adopted like a shortcut path. A run that ends on its counts gets one phase at
+   its end.
+7. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
    ``improve_rounds`` rounds in a row without a better path; every improvement goes into
    ``extra["progress"]``.
 
@@ -45,6 +51,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -64,6 +71,7 @@ from planner.inspection.coverage import points_needed
 from planner.inspection.legs import DirectOrConnect, LegOptions, LegPlanner
 from planner.inspection.prm_legs import PrmLegOptions, PrmLegs
 from planner.inspection.routing import RouteMethod, route_cover_search, route_greedy
+from planner.inspection.view_swap import SwapOptions, swap_pass
 from planner.inspection.viewpoint import ViewpointOptions, ViewpointSolver, get_solver, reasons_unseeable
 from planner.motion.neighbours import CspaceIndex
 from planner.motion.roadmap import Roadmap
@@ -230,6 +238,20 @@ class TourOptions:
     smooth_time_s
         Time cap of one round's shortcutting (seconds); a safety net: the rounds decide, and a
         cancel stops it at once (it shares the run's deadline).
+    swap_share
+        Share of the run's time (``max_time_s`` or the caller's deadline, whichever is first) at
+        its end in which, once the coverage is final, every round that changed the best path is
+        followed by a phase of view swaps on it (:mod:`planner.inspection.view_swap`; fraction,
+        0: none). A run that ends on its counts first gets one phase at its end, when its
+        coverage is final (a phase never trades coverage for cost). On iris_like
+        (held-out seeds 10-19, 10 s) 0.4 gave a final cost median of 13.24 rad against 14.21
+        without, 0.3 gave 13.29 and 0.6 13.75.
+    swap_passes, swap_patience
+        Passes of one phase at most, and passes in a row without a swap that end it.
+    swap_shortcut_rounds
+        Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour).
+    swap
+        Options of every pass.
     viewpoint
         Viewpoint-solver options; ``None``: :data:`TOUR_VIEWPOINT`.
     """
@@ -269,6 +291,11 @@ class TourOptions:
     roadmap_smooth_rounds: int = 60
     smooth_pull_share: float = 0.5
     smooth_time_s: float = 5.0
+    swap_share: float = 0.4
+    swap_passes: int = 50
+    swap_patience: int = 3
+    swap_shortcut_rounds: int = 40
+    swap: SwapOptions = field(default_factory=SwapOptions)
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -280,14 +307,16 @@ class TourOptions:
         require_counts(self, ("improve_rounds", "first_samples", "random_samples", "start_samples",
                               "local_samples", "frontier_samples", "first_frontier_batches", "frontier_batches",
                               "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds",
-                              "roadmap_smooth_rounds"), 0)
+                              "roadmap_smooth_rounds", "swap_passes", "swap_shortcut_rounds"), 0)
         require_counts(self, ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
                               "roadmap_final_neighbours",
-                              "roadmap_connect_iterations"), 1)
+                              "roadmap_connect_iterations", "swap_patience"), 1)
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
         if not (self.local_sigma >= 0.0 and self.frontier_sigma >= 0.0):
             raise ValueError("local_sigma and frontier_sigma must be >= 0 radians")
+        if not 0.0 <= self.swap_share <= 1.0:
+            raise ValueError(f"swap_share must be a fraction in [0, 1], got {self.swap_share}")
         if not self.smooth_time_s > 0:
             raise ValueError(f"smooth_time_s must be positive seconds, got {self.smooth_time_s}")
         self.legs  # noqa: B018 (checks the leg options)
@@ -459,6 +488,9 @@ class _TourRun:
         self.fixed_cost: float | None = None
         #: Whether the last round raised the best path's coverage.
         self.last_gain = True
+        #: The best path the last swap phase ended on, and the phases, passes and swaps so far.
+        self.swapped: np.ndarray | None = None
+        self.swaps = {"phases": 0, "passes": 0, "swaps": 0}
 
     @property
     def roadmap_legs(self) -> RoadmapLegs | None:
@@ -515,10 +547,53 @@ class _TourRun:
         while self.rounds < self.options.max_iterations and not self.expired():
             self.rounds += 1
             stall = 0 if self._round() else stall + 1
+            if self._swap_due(at_end=False) and self._swap_phase():
+                stall = 0
             if self.expired() or (stall > self.options.improve_rounds and self.coverage_final(self.best.seen)):
                 break
             self._more_candidates()
+        if self._swap_due(at_end=True):
+            self._swap_phase()
         return self.finish()
+
+    def _swap_due(self, at_end: bool) -> bool:
+        """Whether a swap phase runs now: the best path's coverage final, the path not swapped yet,
+        time left, and (between rounds) the run in the last ``swap_share`` of its time."""
+        o = self.options
+        if (o.swap_share == 0.0 or not o.swap_passes or self.best.path is self.swapped
+                or len(self.best.path) < DIRECT_WAYPOINTS or self.expired()
+                or not self.coverage_final(self.best.seen)):
+            return False
+        if at_end:
+            return True
+        end = self.deadline.at  # finite: the run's deadline is capped at max_time_s
+        return math.isfinite(end) and time.perf_counter() >= end - o.swap_share * (end - self.t0)
+
+    def _swap_phase(self) -> bool:
+        """View-swap passes on the best path (each followed by a shortcut) until ``swap_patience``
+        passes in a row swap nothing, ``swap_passes`` or the deadline; every shorter path is
+        offered, the last one adopted. Returns whether the best path got shorter."""
+        o, problem = self.options, self.problem
+        start = path = self.best.path
+        idle = passes = 0
+        shortcut = ShortcutOptions(max_rounds=o.swap_shortcut_rounds, max_time_s=o.smooth_time_s,
+                                   pull_share=o.smooth_pull_share)
+        while passes < o.swap_passes and idle < o.swap_patience and not self.expired():
+            path, stats = swap_pass(problem, path, self.pool.configs, self.pool.seen, o.swap, self.rng)
+            passes += 1
+            self.swaps["swaps"] += stats.swaps
+            idle = 0 if stats.swaps else idle + 1
+            if stats.swaps and o.swap_shortcut_rounds and not self.expired():  # new legs to straighten
+                path, cut = shortcut_path(problem, path, shortcut, self.rng, deadline=self.deadline)
+                self.time_hit = self.time_hit or cut.budget_hit
+            self._offer(path, self.vis.seen(path).any(axis=0))
+        self.swaps["phases"] += 1
+        self.swaps["passes"] += passes
+        improved = self.best.path is not start
+        if improved and not self.expired():
+            self.route = self._adopt(self.best.path, self.vis.seen(self.best.path))
+        self.swapped = self.best.path
+        return improved
 
     def _pick_legs(self, rate: float) -> None:
         """The leg planner of ``options.leg_mode``; ``rate`` is the fraction of the first uniform
@@ -882,7 +957,7 @@ class _TourRun:
                  "rrt_connections": legs.searched, "viewpoint_solves": self.ik_solves,
                  "route": self.options.route.value, "route_viewpoints": len(self.route) - 1,
                  "legs": None if self.leg_mode is None else self.leg_mode.value,
-                 "unseeable_points": unseeable, "target_coverage": self.target_frac,
+                 "unseeable_points": unseeable, "target_coverage": self.target_frac, "swaps": dict(self.swaps),
                  "progress": self.log.to_list()}
         if self.time_hit or legs.time_capped:
             extra["budget_hit"] = "time"

@@ -206,3 +206,97 @@ def test_first_seen_and_new_seen_match_a_plain_scan(problems_dir):
                 expect[i] = k
     assert vis.first_seen(path).tolist() == expect
     assert vis.new_seen(path) == [[i for i, k in enumerate(expect) if k == w] for w in range(len(path))]
+
+
+# --------------------------------------------------------------------------- Visibility.sees
+#: Scenes for the pairwise test: self-occlusion with 5 links, a room, and clutter.
+SEES_SCENES = ("iris_like", "room_inspection", "cluttered_inspection")
+
+
+def _valid_configs(problem, count: int, seed: int) -> np.ndarray:
+    """``count`` valid uniform samples of ``problem`` (fixed seed)."""
+    from planner.motion.space import JointSpace
+
+    sampler = JointSpace(problem.arm).sampler(np.random.default_rng(seed))
+    out = np.zeros((0, problem.arm.n_joints))
+    while len(out) < count:
+        q = sampler.uniform(4000)
+        out = np.vstack((out, q[problem.validity.is_valid(q)]))
+    return out[:count]
+
+
+@pytest.fixture(scope="module", params=SEES_SCENES)
+def sees_scene(request, problems_dir):
+    """A scene, 200 valid configurations of it and ``seen`` on them (the reference for ``sees``)."""
+    from planner.files.problem_file import load_problem
+
+    problem = load_problem(problems_dir / f"{request.param}.json")
+    q = _valid_configs(problem, 200, seed=11)
+    return problem, q, problem.visibility.seen(q)
+
+
+@pytest.mark.parametrize("k", [0, 1, 5, 60, 20000])
+def test_sees_equals_seen_on_random_pairs(sees_scene, k) -> None:
+    """Unsorted, repeated rows and random points, few pairs (exact occlusion test) and many (the
+    screen): every answer is ``seen(q)[rows, points]``, in the order asked."""
+    problem, q, seen = sees_scene
+    rng = np.random.default_rng(k)
+    rows = rng.integers(0, len(q), k)
+    points = rng.integers(0, problem.n_points, k)
+    if k > 1:
+        assert (np.diff(rows) < 0).any()  # the rows really come unsorted
+    if k > len(q):
+        assert len(np.unique(rows)) < k  # and repeated
+    got = problem.visibility.sees(q, rows, points)
+    assert got.shape == (k,) and got.dtype == bool
+    np.testing.assert_array_equal(got, seen[rows, points])
+
+
+def test_sees_where_many_pairs_are_seen(sees_scene) -> None:
+    """Every seen pair, every pair in the camera's view cone (so occluded ones too) and as many
+    random pairs, shuffled together: ``sees`` agrees with ``seen`` on all of them (seen pairs on
+    200 configurations: iris_like 7657, room 25, cluttered 69; occluded in-cone pairs 9941, 50, 58)."""
+    problem, q, seen = sees_scene
+    arm, pts = problem.arm, problem.inspection.points
+    ee, heading = arm.end_effector(q), arm.heading(q)
+    diff = pts[None] - ee[:, None]
+    off = np.abs(wrap_angle(np.arctan2(diff[..., 1], diff[..., 0]) - heading[:, None]))
+    cone = (off <= 0.5 * arm.fov) & (np.hypot(diff[..., 0], diff[..., 1]) <= arm.sensor_range)
+    rng = np.random.default_rng(3)
+    n_seen = int(seen.sum())
+    rows = np.concatenate((np.nonzero(seen)[0], np.nonzero(cone)[0], rng.integers(0, len(q), n_seen)))
+    points = np.concatenate((np.nonzero(seen)[1], np.nonzero(cone)[1], rng.integers(0, problem.n_points, n_seen)))
+    order = rng.permutation(len(rows))
+    rows, points = rows[order], points[order]
+    truth = seen[rows, points]
+    assert truth.mean() > 0.3  # many True answers
+    assert (cone[rows, points] & ~truth).sum() > 20  # in view but occluded: the occlusion test decides
+    np.testing.assert_array_equal(problem.visibility.sees(q, rows, points), truth)
+
+
+def test_sees_applies_self_occlusion(problems_dir) -> None:
+    """On iris_like (5 links) some pairs are hidden only by the arm's own links; ``sees`` hides them
+    as ``seen`` does, and a Visibility without self-occlusion shows them."""
+    from planner.files.problem_file import load_problem
+
+    problem = load_problem(problems_dir / "iris_like.json")
+    q = _valid_configs(problem, 200, seed=12)
+    own = problem.visibility
+    bare = Visibility(problem.arm, problem.world, problem.inspection.points, self_occlusion=False)
+    rows, points = np.nonzero(bare.seen(q) & ~own.seen(q))
+    assert len(rows) > 20
+    assert not own.sees(q, rows, points).any()
+    assert bare.sees(q, rows, points).all()
+
+
+def test_sees_one_configuration_and_a_scene_without_occluders() -> None:
+    """A single ``(n,)`` configuration with list indices, and a world without obstacles or links to
+    occlude (no screen): the answers of ``seen``."""
+    pts = np.array([[200.0, 150.0], [100.0, 150.0], [160.0, 190.0], [221.0, 150.0]])
+    vis = Visibility(PROBE, EMPTY, pts)
+    q = np.array([0.0])
+    assert vis.sees(q, [0, 0, 0, 0, 0], [3, 0, 1, 2, 0]).tolist() == vis.seen(q)[[3, 0, 1, 2, 0]].tolist()
+    assert vis.sees(q, [0, 0], [0, 3]).tolist() == [True, False]
+    many = np.random.default_rng(0).uniform(-math.pi, math.pi, (50, 1))
+    rows, points = np.repeat(np.arange(50), 4)[::-1], np.tile(np.arange(4), 50)
+    np.testing.assert_array_equal(vis.sees(many, rows, points), vis.seen(many)[rows, points])

@@ -1,0 +1,155 @@
+"""The tour's swap phase (``TourOptions.swap_*``): a run that ends on its counts gets one phase of
+view swaps at its end; its path is re-checked independently against the same run without swaps."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.core.pathcheck import check_path
+from planner.files.problem_file import load_problem
+from planner.inspection.tour import TourOptions, plan_viewpoint_tour
+from planner.inspection.view_swap import SwapOptions
+
+ROOT = Path(__file__).resolve().parents[2]
+#: Caps generous enough that only the counts bind: the swap phase is the one at the run's end
+#: (between rounds it would start only in the last ``swap_share`` of the 600 s).
+SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0}
+#: iris_like (cspace): three rounds to a 95 % target (reached, so the coverage is final and the
+#: phase runs), a short phase of at most 4 passes with 10 shortcut rounds after each.
+IRIS = {"max_iterations": 3, "coverage": 0.95, "swap_passes": 4, "swap_shortcut_rounds": 10, **SLOW_OK}
+IRIS_SEED = 1
+#: room_inspection (joints): three rounds to full coverage, the default phase.
+ROOM = {"max_iterations": 3, "first_samples": 1000, "random_samples": 500, "ik_per_round": 16, **SLOW_OK}
+ROOM_SEEDS = (0, 1, 2, 3)
+
+
+@pytest.fixture(scope="module")
+def iris():
+    return load_problem(ROOT / "problems" / "iris_like.json")
+
+
+@pytest.fixture(scope="module")
+def room():
+    return load_problem(ROOT / "problems" / "room_inspection.json")
+
+
+@pytest.fixture(scope="module")
+def iris_runs(iris):
+    """The iris run without swaps and with the default swap share, same seed."""
+    return {name: plan_viewpoint_tour(iris, TourOptions(swap_share=share, **IRIS), np.random.default_rng(IRIS_SEED))
+            for name, share in (("base", 0.0), ("swapped", 0.4))}
+
+
+@pytest.fixture(scope="module")
+def room_runs(room):
+    """Per seed, the room run without swaps and with the defaults."""
+    return {seed: {name: plan_viewpoint_tour(room, TourOptions(swap_share=share, **ROOM), np.random.default_rng(seed))
+                   for name, share in (("base", 0.0), ("swapped", 0.4))}
+            for seed in ROOM_SEEDS}
+
+
+def assert_progress_ends_at(problem, res):
+    """The progress log is monotone (coverage up, or cost down at equal coverage) and its last
+    entry is the returned path, by the independent checker."""
+    prog = res.extra["progress"]
+    assert [e[0] for e in prog] == sorted(e[0] for e in prog)
+    for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog):
+        assert c1 > c0 or (c1 == c0 and k1 < k0)
+    rep = check_path(problem, res.path)
+    assert prog[-1][1] == pytest.approx(rep.coverage)
+    assert prog[-1][2] == pytest.approx(rep.cost)
+
+
+def test_iris_swap_phase_shortens_the_tour(iris, iris_runs):
+    """Same seed with and without swaps: both valid; the swapped path sees at least as much and
+    costs at least 0.5 rad less (measured 13.76 -> 12.76 rad, -1.0 rad, -7.3 %). One phase of
+    3-4 passes (it ends on ``swap_patience`` = 3 idle passes or the 4 passes) with swaps."""
+    base, swapped = iris_runs["base"], iris_runs["swapped"]
+    rb, rs = check_path(iris, base.path), check_path(iris, swapped.path)
+    assert rb.valid, rb.problems
+    assert rs.valid, rs.problems
+    assert rs.coverage >= rb.coverage >= 0.95
+    assert set(rs.seen) >= set(rb.seen)
+    assert rs.cost <= rb.cost - 0.5, (rb.cost, rs.cost)
+    assert base.extra["swaps"] == {"phases": 0, "passes": 0, "swaps": 0}
+    stats = swapped.extra["swaps"]
+    assert stats["phases"] == 1 and 3 <= stats["passes"] <= 4 and stats["swaps"] >= 1
+    np.testing.assert_array_equal(swapped.path[0], iris.start)
+
+
+def test_room_swap_phase_is_never_worse(room, room_runs):
+    """On the room (joints metric), per seed: both valid, the swapped path sees as much and costs
+    no more, one phase ran; over the four seeds it costs at least 4 % less (measured 1801.96 ->
+    1647.08, -8.6 %; per seed -24.3, -56.2, -54.1, -20.3)."""
+    total = {"base": 0.0, "swapped": 0.0}
+    for runs in room_runs.values():
+        base, swapped = runs["base"], runs["swapped"]
+        rb, rs = check_path(room, base.path), check_path(room, swapped.path)
+        assert rb.valid, rb.problems
+        assert rs.valid, rs.problems
+        assert rs.coverage >= rb.coverage == 1.0
+        assert rs.cost <= rb.cost + 1e-9
+        assert base.extra["swaps"]["phases"] == 0
+        stats = swapped.extra["swaps"]
+        assert stats["phases"] == 1 and 3 <= stats["passes"] <= 50  # ends on 3 idle passes at the soonest
+        total["base"] += rb.cost
+        total["swapped"] += rs.cost
+    assert total["swapped"] <= 0.96 * total["base"], total
+
+
+def test_progress_log_with_swaps_is_monotone(iris, room, iris_runs, room_runs):
+    """The swap phase's paths enter the progress log like the rounds' (monotone, ending at the
+    returned path)."""
+    assert_progress_ends_at(iris, iris_runs["swapped"])
+    for runs in room_runs.values():
+        assert_progress_ends_at(room, runs["swapped"])
+
+
+def test_swapped_runs_are_reproducible(iris, iris_runs):
+    """Same seed, same counts: the same path and the same swap counts."""
+    again = plan_viewpoint_tour(iris, TourOptions(**IRIS), np.random.default_rng(IRIS_SEED))
+    np.testing.assert_array_equal(again.path, iris_runs["swapped"].path)
+    assert again.extra["swaps"] == iris_runs["swapped"].extra["swaps"]
+
+
+def test_a_phase_without_passes_is_no_phase(room, room_runs):
+    """``swap_passes=0`` disables the phase: the run is the one without swaps, to the bit."""
+    res = plan_viewpoint_tour(room, TourOptions(swap_passes=0, **ROOM), np.random.default_rng(ROOM_SEEDS[0]))
+    assert res.extra["swaps"] == {"phases": 0, "passes": 0, "swaps": 0}
+    np.testing.assert_array_equal(res.path, room_runs[ROOM_SEEDS[0]]["base"].path)
+
+
+def test_one_pass_without_shortcuts(room, room_runs):
+    """``swap_passes=1`` runs exactly one pass; with no shortcut rounds after it the pass's own
+    legs (vias included) are the path, and they are valid and no longer than without swaps."""
+    seed = ROOM_SEEDS[1]
+    res = plan_viewpoint_tour(room, TourOptions(swap_passes=1, swap_shortcut_rounds=0, **ROOM),
+                              np.random.default_rng(seed))
+    assert res.extra["swaps"]["phases"] == 1 and res.extra["swaps"]["passes"] == 1
+    rep, rb = check_path(room, res.path), check_path(room, room_runs[seed]["base"].path)
+    assert rep.valid, rep.problems
+    assert rep.coverage == 1.0 and rep.cost <= rb.cost + 1e-9
+    assert_progress_ends_at(room, res)
+
+
+@pytest.mark.parametrize("kwargs", [{"swap_share": 1.5}, {"swap_share": -0.1}, {"swap_share": math.nan},
+                                    {"swap_patience": 0}, {"swap_passes": -1}, {"swap_shortcut_rounds": -1},
+                                    {"swap_passes": 2.0}])
+def test_bad_swap_options(kwargs):
+    with pytest.raises(ValueError):
+        TourOptions(**kwargs)
+
+
+def test_swap_option_defaults_and_edges():
+    """The documented defaults; the edges of every range are accepted."""
+    o = TourOptions()
+    assert (o.swap_share, o.swap_passes, o.swap_patience, o.swap_shortcut_rounds) == (0.4, 50, 3, 40)
+    assert o.swap == SwapOptions()
+    for kwargs in ({"swap_share": 0.0}, {"swap_share": 1.0}, {"swap_passes": 0}, {"swap_patience": 1},
+                   {"swap_shortcut_rounds": 0}, {"swap": SwapOptions(max_window=1)}):
+        TourOptions(**kwargs)
