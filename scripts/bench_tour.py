@@ -7,7 +7,8 @@ Three parts, each one function; every path is re-checked with :func:`planner.cor
     capped at ``--iris-time`` seconds with large counts (the anytime regime). From
     ``extra["progress"]`` the coverage of the best path at 1, 5 and 10 s as a percentage of the
     *viewable* points (the points some configuration sees: the union of a dense uniform sample
-    and of every run's seen points), its cost then, and the final cost.
+    and of every run's seen points), its cost then, and the final cost; and the cost of the
+    final paths' shortest prefixes seeing 81, 83 and 99 % of the viewable points.
     The runs take ``--seeds`` seeds from ``--first-seed`` on. Seeds 0-9 tuned the tour's
     defaults, so seeds from 10 on are the held-out measure (on iris_like their final cost median
     is 14.2 rad against 13.6-13.8 for seeds 0-9).
@@ -59,6 +60,9 @@ VIEWABLE_SAMPLES = 60_000
 CHECKPOINTS = (1.0, 5.0, 10.0)
 #: Counts large enough that only the time cap binds in the anytime runs.
 ANYTIME = {"max_iterations": 1000, "improve_rounds": 1000}
+#: Coverages (fractions of the viewable points) at which the final paths' prefixes are priced:
+#: the research reference reaches 81-83 % on IRIS-style scenes.
+PREFIX_FRACTIONS = (0.81, 0.83, 0.99)
 #: Uniform samples of a router-comparison instance.
 ROUTER_SAMPLES = 3000
 
@@ -71,6 +75,18 @@ def viewable(problem: Problem, rng: np.random.Generator) -> np.ndarray:
     for chunk in np.array_split(qs, max(1, len(qs) // 2000)):
         seen |= problem.visibility.seen(chunk).any(axis=0)
     return seen | problem.visibility.seen(problem.start)
+
+
+def prefix_cost(problem: Problem, path: np.ndarray, n_view: int, fraction: float) -> float:
+    """Cost of the shortest prefix of ``path`` whose waypoints see ``fraction`` of the ``n_view``
+    viewable points (``inf`` when the whole path sees fewer): the figure at a research
+    reference's coverage."""
+    first = problem.visibility.first_seen(path)
+    seen_by = np.cumsum(np.bincount(first[first >= 0], minlength=len(path)))
+    reached = np.nonzero(seen_by >= fraction * n_view)[0]
+    if not len(reached):
+        return float("inf")
+    return problem.path_cost(path[: int(reached[0]) + 1])
 
 
 def at(progress: list[list[float]], t: float) -> tuple[float, float]:
@@ -108,6 +124,10 @@ def iris_part(scenes: list[Path], seeds: range, cap: float) -> None:
                      min(cov), statistics.median(cost))
         log.info("  final cost median %.2f; all valid: %s", statistics.median(r["rep"].cost for r in runs),
                  all(r["rep"].valid for r in runs))
+        prefixes = [statistics.median(prefix_cost(problem, np.asarray(r["res"].path), n_view, f) for r in runs)
+                    for f in PREFIX_FRACTIONS]
+        log.info("  shortest prefixes of the final paths seeing %s of the viewable points: cost median %s",
+                 " / ".join(f"{100 * f:g} %" for f in PREFIX_FRACTIONS), " / ".join(f"{c:.2f}" for c in prefixes))
 
 
 def _load_baseline(path: Path) -> Any:

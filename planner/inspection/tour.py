@@ -244,8 +244,9 @@ class TourOptions:
         followed by a phase of view swaps on it (:mod:`planner.inspection.view_swap`; fraction,
         0: none). A run that ends on its counts first gets one phase at its end, when its
         coverage is final (a phase never trades coverage for cost). On iris_like
-        (held-out seeds 10-19, 10 s) 0.4 gave a final cost median of 13.24 rad against 14.21
-        without, 0.3 gave 13.29 and 0.6 13.75.
+        (held-out seeds 10-19, 10 s, two runs sharing the machine) 0.4 gave a final cost median
+        of 13.24 rad against 14.21 without, 0.3 gave 13.29 and 0.6 13.75; ``bench_tour.py`` on a
+        quiet machine gives 13.19 and 13.41 (14.19 without).
     swap_passes, swap_patience
         Passes of one phase at most, and passes in a row without a swap that end it.
     swap_shortcut_rounds
@@ -575,6 +576,7 @@ class _TourRun:
         offered, the last one adopted. Returns whether the best path got shorter."""
         o, problem = self.options, self.problem
         start = path = self.best.path
+        raw_cost = self.best.raw_cost  # the phase shortens the round's path: its raw cost stays
         idle = passes = 0
         shortcut = ShortcutOptions(max_rounds=o.swap_shortcut_rounds, max_time_s=o.smooth_time_s,
                                    pull_share=o.smooth_pull_share)
@@ -586,7 +588,7 @@ class _TourRun:
             if stats.swaps and o.swap_shortcut_rounds and not self.expired():  # new legs to straighten
                 path, cut = shortcut_path(problem, path, shortcut, self.rng, deadline=self.deadline)
                 self.time_hit = self.time_hit or cut.budget_hit
-            self._offer(path, self.vis.seen(path).any(axis=0))
+            self._offer(path, self.vis.seen(path).any(axis=0), raw_cost)
         self.swaps["phases"] += 1
         self.swaps["passes"] += passes
         improved = self.best.path is not start

@@ -58,9 +58,11 @@ class SwapOptions:
         Standard deviations of the via states about the leg's middle (radians, per joint),
         cycled over the ``vias``.
 
-    On iris_like (held-out seeds 10-19, 6 s of rounds then 4 s of passes) windows of 4 gave a
-    final cost median of 12.90 rad, 3 gave 13.14 and 6 gave 12.99; without tail windows 13.48;
-    16 replacements with 8 vias 12.90-12.97, 30 with 24 vias (slower passes) 13.07.
+    Measured with a prototype of the pass on iris_like (held-out seeds 10-19, each tour stopped
+    after 6 s, then 4 s of passes; two runs sharing the machine): windows of 4 gave a final cost
+    median of 12.90 rad, 3 gave 13.14 and 6 gave 12.99; without tail windows 13.48; 16
+    replacements with 8 vias 12.90-12.97, 30 with 24 vias (slower passes) 13.07; 256 local
+    samples 13.13 against 12.97 for 128.
     """
 
     max_window: int = 4

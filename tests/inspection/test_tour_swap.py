@@ -97,6 +97,8 @@ def test_room_swap_phase_is_never_worse(room, room_runs):
         assert base.extra["swaps"]["phases"] == 0
         stats = swapped.extra["swaps"]
         assert stats["phases"] == 1 and 3 <= stats["passes"] <= 50  # ends on 3 idle passes at the soonest
+        # the raw cost stays the round path's (before its shortcut and the swaps), not lost
+        assert swapped.extra["raw_cost"] is not None and swapped.extra["raw_cost"] >= rs.cost - 1e-9
         total["base"] += rb.cost
         total["swapped"] += rs.cost
     assert total["swapped"] <= 0.96 * total["base"], total
