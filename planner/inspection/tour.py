@@ -246,11 +246,15 @@ class TourOptions:
         coverage is final (a phase never trades coverage for cost). On iris_like
         (held-out seeds 10-19, 10 s, two runs sharing the machine) 0.4 gave a final cost median
         of 13.24 rad against 14.21 without, 0.3 gave 13.29 and 0.6 13.75; ``bench_tour.py`` on a
-        quiet machine gives 13.19 and 13.41 (14.19 without).
+        quiet machine gives 13.19 and 13.41 (14.19 without). The clock decides when such a
+        phase starts (below 1), so a run with one is marked as cut by time; 1 puts every round in
+        the window (count-bounded and reproducible).
     swap_passes, swap_patience
-        Passes of one phase at most, and passes in a row without a swap that end it.
+        Passes of one phase at most, and passes in a row without a swap that end it (on
+        iris_like a phase ran 7-21 passes, so 50 is a cap, not the rule).
     swap_shortcut_rounds
-        Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour).
+        Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour;
+        with a prototype of the pass 40 rounds gave 12.90 rad against 12.96 for 20).
     swap
         Options of every pass.
     viewpoint
@@ -318,6 +322,8 @@ class TourOptions:
             raise ValueError("local_sigma and frontier_sigma must be >= 0 radians")
         if not 0.0 <= self.swap_share <= 1.0:
             raise ValueError(f"swap_share must be a fraction in [0, 1], got {self.swap_share}")
+        if not isinstance(self.swap, SwapOptions):
+            raise ValueError(f"swap must be SwapOptions, got {type(self.swap).__name__}")
         if not self.smooth_time_s > 0:
             raise ValueError(f"smooth_time_s must be positive seconds, got {self.smooth_time_s}")
         self.legs  # noqa: B018 (checks the leg options)
@@ -548,8 +554,11 @@ class _TourRun:
         while self.rounds < self.options.max_iterations and not self.expired():
             self.rounds += 1
             stall = 0 if self._round() else stall + 1
-            if self._swap_due(at_end=False) and self._swap_phase():
-                stall = 0
+            if self._swap_due(at_end=False):
+                # unless the window is the whole run, the clock chose this phase: not reproducible
+                self.time_hit = self.time_hit or self.options.swap_share < 1.0
+                if self._swap_phase():
+                    stall = 0
             if self.expired() or (stall > self.options.improve_rounds and self.coverage_final(self.best.seen)):
                 break
             self._more_candidates()
@@ -571,11 +580,13 @@ class _TourRun:
         return math.isfinite(end) and time.perf_counter() >= end - o.swap_share * (end - self.t0)
 
     def _swap_phase(self) -> bool:
-        """View-swap passes on the best path (each followed by a shortcut) until ``swap_patience``
-        passes in a row swap nothing, ``swap_passes`` or the deadline; every shorter path is
-        offered, the last one adopted. Returns whether the best path got shorter."""
+        """View-swap passes on the best path (each that swapped followed by a shortcut) until
+        ``swap_patience`` passes in a row swap nothing, ``swap_passes`` or the deadline; every
+        shorter path is offered, the last one adopted. Returns whether the best path got shorter
+        by more than ``min_improvement`` (the rounds' rule for an improvement)."""
         o, problem = self.options, self.problem
         start = path = self.best.path
+        start_cost = problem.path_cost(start)
         raw_cost = self.best.raw_cost  # the phase shortens the round's path: its raw cost stays
         idle = passes = 0
         shortcut = ShortcutOptions(max_rounds=o.swap_shortcut_rounds, max_time_s=o.smooth_time_s,
@@ -585,17 +596,18 @@ class _TourRun:
             passes += 1
             self.swaps["swaps"] += stats.swaps
             idle = 0 if stats.swaps else idle + 1
-            if stats.swaps and o.swap_shortcut_rounds and not self.expired():  # new legs to straighten
+            if not stats.swaps:
+                continue
+            if o.swap_shortcut_rounds and not self.expired():  # new legs to straighten
                 path, cut = shortcut_path(problem, path, shortcut, self.rng, deadline=self.deadline)
                 self.time_hit = self.time_hit or cut.budget_hit
             self._offer(path, self.vis.seen(path).any(axis=0), raw_cost)
         self.swaps["phases"] += 1
         self.swaps["passes"] += passes
-        improved = self.best.path is not start
-        if improved and not self.expired():
+        if self.best.path is not start and not self.expired():
             self.route = self._adopt(self.best.path, self.vis.seen(self.best.path))
         self.swapped = self.best.path
-        return improved
+        return problem.path_cost(self.best.path) < (1.0 - o.min_improvement) * start_cost
 
     def _pick_legs(self, rate: float) -> None:
         """The leg planner of ``options.leg_mode``; ``rate`` is the fraction of the first uniform

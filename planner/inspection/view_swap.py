@@ -8,7 +8,7 @@ sees. A *swap* replaces the window by one configuration ``c`` seeing all of ``U`
 ``P[i-1] -> c -> P[j]`` (or ``P[i-1] -> c`` at the tail), each leg the direct motion or, when
 that collides, a motion through one *via* state sampled about the leg's middle. The replacement
 ``c`` is a candidate of the tour's pool or a *local* sample about the window's direct motion
-``P[i-1] -> P[j]`` (where a cheap replacement lies). One pass:
+``P[i-1] -> P[j]`` (at the tail ``P[i-1] -> P[-1]``), where a cheap replacement lies. One pass:
 
 1. every window with a non-empty ``U``, its local samples (validity, then only the pairs
    ``(sample, point of U)`` through :meth:`planner.core.visibility.Visibility.sees`);
@@ -290,11 +290,12 @@ class _Pass:
         b = np.array([leg[1] for x in legs for leg in x]).reshape(-1, n)
         cost, via = leg_costs(self.problem, a, b, self.options, self.rng)
         total = np.bincount(owner, weights=cost, minlength=len(proposals))
+        first = np.cumsum([len(x) for x in legs]) - [len(x) for x in legs]  # each proposal's first leg
         out = []
         for k, p in enumerate(proposals):
             if p.old - total[k] <= MIN_GAIN:  # also every proposal with a leg that has no way
                 continue
-            mine = via[owner == k]
+            mine = via[first[k]:first[k] + len(legs[k])]
             rows = [mine[0], p.config, *mine[1:]]
             out.append(_Swap(p.old - float(total[k]), p.i, p.j,
                              np.array([r for r in rows if not np.isnan(r).any()]).reshape(-1, n)))

@@ -155,3 +155,73 @@ def test_swap_option_defaults_and_edges():
     for kwargs in ({"swap_share": 0.0}, {"swap_share": 1.0}, {"swap_passes": 0}, {"swap_patience": 1},
                    {"swap_shortcut_rounds": 0}, {"swap": SwapOptions(max_window=1)}):
         TourOptions(**kwargs)
+
+
+# --------------------------------------------------------------------------- phases between rounds
+def test_phases_between_rounds_when_the_window_is_the_whole_run(iris, iris_runs):
+    """``swap_share = 1``: every round that changed the best path, once the coverage is final, is
+    followed by a phase (the clock plays no part, so the run stays reproducible and is not marked
+    as cut by time); the path is valid and at least as good as the end-only run's."""
+    opts = TourOptions(swap_share=1.0, **{**IRIS, "max_iterations": 4})  # final after round 3: 2 phases
+    a = plan_viewpoint_tour(iris, opts, np.random.default_rng(IRIS_SEED))
+    b = plan_viewpoint_tour(iris, opts, np.random.default_rng(IRIS_SEED))
+    np.testing.assert_array_equal(a.path, b.path)
+    assert a.extra["swaps"]["phases"] >= 2, a.extra["swaps"]  # between rounds, then (maybe) at the end
+    assert "budget_hit" not in a.extra
+    rep = check_path(iris, a.path)
+    assert rep.valid, rep.problems
+    assert rep.coverage >= check_path(iris, iris_runs["base"].path).coverage
+    assert_progress_ends_at(iris, a)
+
+
+class _LateClock:
+    """``time`` for the tour module whose ``perf_counter`` reads an hour late: every round lies in
+    the swap window (the deadline keeps its own clock)."""
+
+    def __init__(self, real):
+        self._real = real
+
+    def perf_counter(self):
+        return self._real.perf_counter() + 3600.0
+
+
+def test_a_phase_the_clock_chose_marks_the_run(iris, monkeypatch):
+    """With ``swap_share < 1`` a phase between rounds starts by the clock: the result says the
+    time decided (``budget_hit``), as a run cut by its time limit does."""
+    import planner.inspection.tour as tour_module
+
+    monkeypatch.setattr(tour_module, "time", _LateClock(tour_module.time))
+    res = plan_viewpoint_tour(iris, TourOptions(swap_share=0.4, **IRIS), np.random.default_rng(IRIS_SEED))
+    assert res.extra["swaps"]["phases"] >= 1
+    assert res.extra.get("budget_hit") == "time"
+    assert check_path(iris, res.path).valid
+
+
+def test_a_cancel_during_a_phase_stops_it(iris, monkeypatch):
+    """A cancel (a signal) during a phase's first pass ends the phase after that pass; the run
+    returns its best valid path at once."""
+    import planner.inspection.tour as tour_module
+    from planner.core.budget import Deadline
+
+    deadline = Deadline()
+    real, calls = tour_module.swap_pass, []
+
+    def cancelling(*args, **kwargs):
+        calls.append(1)
+        deadline.cancel("interrupted (test)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tour_module, "swap_pass", cancelling)
+    res = plan_viewpoint_tour(iris, TourOptions(swap_share=0.4, **IRIS), np.random.default_rng(IRIS_SEED), deadline)
+    assert len(calls) == 1 and res.extra["swaps"]["passes"] == 1
+    rep = check_path(iris, res.path)
+    assert rep.valid, rep.problems
+    assert_progress_ends_at(iris, res)
+
+
+@pytest.mark.parametrize("swap", [{"max_window": 2}, 3, None])
+def test_swap_options_must_be_swap_options(swap):
+    """A mapping (or anything else) in place of :class:`SwapOptions` is refused when the options
+    are made, not when a phase first reads it after every round."""
+    with pytest.raises(ValueError, match="swap must be SwapOptions"):
+        TourOptions(swap=swap)

@@ -232,7 +232,7 @@ def test_two_swaps_may_join_the_same_waypoint(iris, near_start):
 
 
 # --------------------------------------------------------------------------- tour paths
-@pytest.mark.parametrize(("seed", "pool", "least"), [(0, True, 0.07), (1, True, 0.07), (2, True, 0.07),
+@pytest.mark.parametrize(("seed", "pool", "least"), [(0, True, 0.07), (1, True, 0.25), (2, True, 0.25),
                                                      (0, False, 0.06)])
 def test_passes_on_tour_paths(iris, tours, candidates, seed, pool, least):
     """Three passes on a two-round tour path, with the pool of uniform candidates (and local
