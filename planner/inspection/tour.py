@@ -246,7 +246,7 @@ class TourOptions:
         coverage is final (a phase never trades coverage for cost). On iris_like
         (held-out seeds 10-19, 10 s, two runs sharing the machine) 0.4 gave a final cost median
         of 13.24 rad against 14.21 without, 0.3 gave 13.29 and 0.6 13.75; ``bench_tour.py`` on a
-        quiet machine gives 13.19 and 13.41 (14.19 without). The clock decides when such a
+        quiet machine gives 13.19-13.49 in three runs (14.19 without). The clock decides when such a
         phase starts (below 1), so a run with one is marked as cut by time; 1 puts every round in
         the window (count-bounded and reproducible).
     swap_passes, swap_patience
