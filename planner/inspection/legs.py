@@ -120,6 +120,45 @@ class LegOptions:
             raise ValueError(f"connect_time_s must be positive seconds, got {self.connect_time_s}")
 
 
+def cheapest_vias(problem: Problem, a: np.ndarray, b: np.ndarray, vias: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cheapest valid detour ``a[k] -> m -> b[k]`` of every leg over its via candidates.
+
+    Parameters
+    ----------
+    problem
+        Supplies the checkers and the cost metric.
+    a, b
+        Leg ends ``(K, n)`` (radians).
+    vias
+        Via candidates ``(K, V, n)`` (radians) of every leg.
+
+    Returns
+    -------
+    cost
+        ``(K,)`` in the problem's metric; ``inf`` where no candidate gives two valid motions.
+    via
+        ``(K, n)`` the cheapest valid candidate (radians; the first of equal ones), ``nan`` rows
+        where none is valid.
+    """
+    k_legs, count, n = vias.shape
+    cost, via = np.full(k_legs, np.inf), np.full((k_legs, n), np.nan)
+    if not (k_legs and count):
+        return cost, via
+    m = vias.reshape(-1, n)
+    src, dst = np.repeat(a, count, axis=0), np.repeat(b, count, axis=0)
+    ok = problem.validity.is_valid(m)
+    for ends in ((src, m), (m, dst)):  # the second motion only where the state and the first are valid
+        live = np.flatnonzero(ok)
+        ok[live] = problem.motion.motions_valid(ends[0][live], ends[1][live])
+    metric, arm = problem.cost_metric, problem.arm
+    through = np.where(ok, distance(arm, src, m, metric) + distance(arm, m, dst, metric), np.inf).reshape(k_legs, count)
+    best = through.argmin(axis=1)
+    found = np.isfinite(through[np.arange(k_legs), best])
+    cost[found] = through[found, best[found]]
+    via[found] = vias[found, best[found]]
+    return cost, via
+
+
 class DirectOrConnect:
     """The default leg planner: the direct motion when it is valid, else a one-via detour, else
     RRT-Connect (shortcut).
@@ -190,28 +229,15 @@ class DirectOrConnect:
 
     def _via(self, a: np.ndarray, b: np.ndarray) -> list[np.ndarray | None]:
         """For every leg ``a[k] -> b[k]``, the cheapest valid path ``a -> m -> b`` over random via
-        configurations ``m`` near the midpoint (``None`` when none is valid); all motions in one
-        check."""
+        configurations ``m`` near the midpoint (``None`` when none is valid; :func:`cheapest_vias`)."""
         count, space = self.options.via_samples, self.space
         d = space.delta(a, b)
         spread = self.options.via_sigma * np.sqrt((d * d).sum(axis=1))
         mid = space.interpolate(a, b, 0.5)
         m = space.enforce_bounds(mid[:, None, :] + self.rng.normal(size=(len(a), count, a.shape[1]))
                                  * spread[:, None, None])
-        owner = np.repeat(np.arange(len(a)), count)
-        m = m.reshape(-1, a.shape[1])
-        good = self.problem.validity.is_valid(m)
-        m, owner = m[good], owner[good]
-        ok = self.problem.motion.motions_valid(np.vstack((a[owner], m)), np.vstack((m, b[owner])))
-        ok = ok[: len(m)] & ok[len(m):]
-        metric, arm = self.problem.cost_metric, self.problem.arm
-        cost = np.where(ok, distance(arm, a[owner], m, metric) + distance(arm, m, b[owner], metric), np.inf)
-        out: list[np.ndarray | None] = [None] * len(a)
-        for k in np.unique(owner[ok]):
-            mine = np.flatnonzero(owner == k)
-            best = mine[int(np.argmin(cost[mine]))]
-            out[k] = np.vstack((a[k], m[best], b[k]))
-        return out
+        cost, via = cheapest_vias(self.problem, a, b, m)
+        return [np.vstack((a[k], via[k], b[k])) if np.isfinite(cost[k]) else None for k in range(len(a))]
 
     def _shorten(self, sub: Problem, path: np.ndarray, deadline: Deadline) -> np.ndarray:
         """A searched leg shortcut (no points to keep: ``sub`` has none); kept when cheaper in the

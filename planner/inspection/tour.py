@@ -589,8 +589,6 @@ class _TourRun:
         start_cost = problem.path_cost(start)
         raw_cost = self.best.raw_cost  # the phase shortens the round's path: its raw cost stays
         idle = passes = 0
-        shortcut = ShortcutOptions(max_rounds=o.swap_shortcut_rounds, max_time_s=o.smooth_time_s,
-                                   pull_share=o.smooth_pull_share)
         while passes < o.swap_passes and idle < o.swap_patience and not self.expired():
             path, stats = swap_pass(problem, path, self.pool.configs, self.pool.seen, o.swap, self.rng)
             passes += 1
@@ -598,9 +596,8 @@ class _TourRun:
             idle = 0 if stats.swaps else idle + 1
             if not stats.swaps:
                 continue
-            if o.swap_shortcut_rounds and not self.expired():  # new legs to straighten
-                path, cut = shortcut_path(problem, path, shortcut, self.rng, deadline=self.deadline)
-                self.time_hit = self.time_hit or cut.budget_hit
+            if o.swap_shortcut_rounds:
+                path = self._shortcut(path, o.swap_shortcut_rounds)  # the new legs and vias detour
             self._offer(path, self.vis.seen(path).any(axis=0), raw_cost)
         self.swaps["phases"] += 1
         self.swaps["passes"] += passes
@@ -919,10 +916,16 @@ class _TourRun:
         """Shortcut ``path`` (at most ``smooth_rounds`` rounds, ``roadmap_smooth_rounds`` with the
         roadmap once the coverage is ``final``, within the deadline); the result is kept when it
         lowers the cost in the problem's metric."""
+        o = self.options
+        return self._shortcut(path, o.roadmap_smooth_rounds if final and self.leg_mode is LegMode.ROADMAP
+                              else o.smooth_rounds)
+
+    def _shortcut(self, path: np.ndarray, rounds: int) -> np.ndarray:
+        """``path`` shortcut for at most ``rounds`` rounds (``smooth_time_s`` and the deadline cap
+        it; a time cap that binds is noted), or ``path`` itself when that is no shorter."""
         if len(path) <= DIRECT_WAYPOINTS or self.expired():
             return path
         o = self.options
-        rounds = o.roadmap_smooth_rounds if final and self.leg_mode is LegMode.ROADMAP else o.smooth_rounds
         new, stats = shortcut_path(self.problem, path, ShortcutOptions(max_rounds=rounds, max_time_s=o.smooth_time_s,
                                                                        pull_share=o.smooth_pull_share),
                                    self.rng, deadline=self.deadline)

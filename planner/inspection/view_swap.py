@@ -33,6 +33,7 @@ import numpy as np
 from planner.core.checks import require_counts
 from planner.core.metrics import distance, joint_delta, normalise
 from planner.core.problem import Problem
+from planner.inspection.legs import cheapest_vias
 
 #: A swap must shorten the path by more than this (the metric's unit): round-off is no gain.
 MIN_GAIN = 1e-6
@@ -127,7 +128,8 @@ class _Swap:
 def leg_costs(problem: Problem, a: np.ndarray, b: np.ndarray, options: SwapOptions,
               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """The cheapest valid way of every leg ``a[k] -> b[k]`` (``(K, n)``, radians): direct, else
-    through the best of ``options.vias`` via states about the leg's middle.
+    through the best of ``options.vias`` via states about the leg's middle
+    (:func:`planner.inspection.legs.cheapest_vias`).
 
     Returns
     -------
@@ -150,19 +152,8 @@ def leg_costs(problem: Problem, a: np.ndarray, b: np.ndarray, options: SwapOptio
     sigma = np.resize(np.asarray(options.via_sigmas), options.vias)
     middle = a[blocked] + 0.5 * joint_delta(arm, a[blocked], b[blocked])
     v = middle[:, None, :] + sigma[None, :, None] * rng.standard_normal((len(blocked), options.vias, n))
-    v = normalise(arm, v.reshape(-1, n))
-    src, dst = np.repeat(a[blocked], options.vias, axis=0), np.repeat(b[blocked], options.vias, axis=0)
-    ok = problem.validity.is_valid(v)
-    live = np.nonzero(ok)[0]
-    ok[live] = problem.motion.motions_valid(src[live], v[live])
-    live = np.nonzero(ok)[0]
-    ok[live] = problem.motion.motions_valid(v[live], dst[live])
-    through = np.where(ok, distance(arm, src, v, metric) + distance(arm, v, dst, metric), np.inf)
-    through = through.reshape(len(blocked), options.vias)
-    best = through.argmin(axis=1)
-    found = np.isfinite(through[np.arange(len(blocked)), best])
-    cost[blocked[found]] = through[found, best[found]]
-    via[blocked[found]] = v.reshape(len(blocked), options.vias, n)[found, best[found]]
+    cost[blocked], via[blocked] = cheapest_vias(problem, a[blocked], b[blocked],
+                                                normalise(arm, v.reshape(-1, n)).reshape(v.shape))
     return cost, via
 
 
