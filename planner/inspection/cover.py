@@ -73,6 +73,15 @@ class ViewpointPool:
         return seen.any(axis=0)
 
 
+def jitter(score: np.ndarray, rng: np.random.Generator | None, noise: float) -> np.ndarray:
+    """``score`` times independent factors uniform in ``[1 - noise, 1 + noise]`` (``noise`` in
+    ``[0, 1)``, dimensionless; ``0`` or no ``rng``: ``score`` itself), so a greedy choice by score
+    explores near-best alternatives; positive scores stay positive."""
+    if noise <= 0.0 or rng is None:
+        return score
+    return score * rng.uniform(1.0 - noise, 1.0 + noise, size=score.shape)
+
+
 def greedy_cover(seen: np.ndarray, costs: PoolCosts, candidates: np.ndarray, needed: int, fixed_cost: float,
                  rng: np.random.Generator | None = None, noise: float = 0.0) -> list[int]:
     """Greedy weighted set cover: the candidate with the most uncovered points per unit of
@@ -106,9 +115,7 @@ def greedy_cover(seen: np.ndarray, costs: PoolCosts, candidates: np.ndarray, nee
     alive = np.ones(len(pool), dtype=bool)
     while covered.sum() < needed and alive.any():
         gain = (seen[pool] & ~covered).sum(axis=1)
-        score = gain / (fixed_cost + near)
-        if noise > 0 and rng is not None:
-            score = score * rng.uniform(1.0 - noise, 1.0 + noise, size=len(score))
+        score = jitter(gain / (fixed_cost + near), rng, noise)
         score[~alive | (gain == 0)] = -1.0
         best = int(np.argmax(score))
         if score[best] <= 0:

@@ -25,7 +25,7 @@ from enum import Enum
 import numpy as np
 
 from planner.core.budget import Deadline
-from planner.inspection.cover import PoolCosts, greedy_cover
+from planner.inspection.cover import PoolCosts, greedy_cover, jitter
 
 log = logging.getLogger(__name__)
 
@@ -213,16 +213,18 @@ class CoverSearch:
         return [order[k] for k in improve_tour(dist, pos, self.max_passes)]
 
     # ---------------------------------------------------------- construction
-    def build(self, order: list[int] | None = None) -> list[int]:
+    def build(self, order: list[int] | None = None, rng: np.random.Generator | None = None,
+              noise: float = 0.0) -> list[int]:
         """Greedy insertion until the target, from ``order`` (local indices, start first) or from
-        the start alone."""
+        the start alone; with ``rng`` and ``noise`` the scores are jittered
+        (:func:`~planner.inspection.cover.jitter`), a diversified construction."""
         order = list(order) if order else [0]
         covered = self.covered(order)
         while covered.sum() < self.target:
             gain = self.seen_f @ (~covered).astype(np.float32)
             cols = self.tour_matrix(order)
             added, pos = self.insertion_costs(cols, self.edges(cols, order))
-            score = np.where(gain > 0, gain / (self.fixed_cost + np.maximum(added, 0.0)), -1.0)
+            score = np.where(gain > 0, jitter(gain / (self.fixed_cost + np.maximum(added, 0.0)), rng, noise), -1.0)
             best = int(np.argmax(score))
             if score[best] <= 0:
                 break
@@ -305,12 +307,14 @@ class CoverSearch:
 
 def route_cover_search(seen: np.ndarray, costs: PoolCosts, candidates: np.ndarray, needed: int,
                        fixed_cost: float, max_passes: int, max_moves: int, warm: list[int] | None = None,
-                       deadline: Deadline | None = None) -> list[int]:
-    """Covering-tour local search from a greedy-insertion tour and, if given, from the warm
-    route ``warm`` (pool indices, start first, repaired to the target); the shorter result in
-    pool indices, start first."""
+                       deadline: Deadline | None = None, rng: np.random.Generator | None = None,
+                       noise: float = 0.0) -> list[int]:
+    """Covering-tour local search from a greedy-insertion tour (its scores jittered by ``noise``
+    with ``rng``: a diversified start, see :meth:`CoverSearch.build`) and, if given, from the
+    warm route ``warm`` (pool indices, start first, repaired to the target); the shorter result
+    in pool indices, start first."""
     cs = CoverSearch(seen, costs, candidates, needed, fixed_cost, max_passes)
-    starts = [cs.build()]
+    starts = [cs.build(rng=rng, noise=noise)]
     if warm:
         starts.append(cs.build(cs.to_local(warm)))
     results = [cs.search(s, max_moves, deadline) for s in starts]

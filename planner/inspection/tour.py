@@ -251,10 +251,27 @@ class TourOptions:
         the window (count-bounded and reproducible).
     swap_passes, swap_patience
         Passes of one phase at most, and passes in a row without a swap that end it (on
-        iris_like a phase ran 7-21 passes, so 50 is a cap, not the rule).
+        iris_like a phase ran 7-21 passes, so 50 is a cap, not the rule; short phases leave
+        time for more diversified rounds: see :attr:`diversify_noise`).
     swap_shortcut_rounds
-        Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour;
-        with a prototype of the pass 40 rounds gave 12.90 rad against 12.96 for 20).
+        Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour).
+    diversify_noise
+        Once the coverage is final, every round routes afresh: no warm start from the best
+        route, the greedy construction's scores jittered by this relative noise
+        (:func:`~planner.inspection.cover.jitter`, dimensionless in ``[0, 1)``), so the round
+        tries another *basin* (order of the regions) on the grown pool; its shortcut path gets a
+        swap phase of its own when within :attr:`challenger_ratio` of the best path's cost.
+        ``0``: rounds warm-start from the best route throughout. The basin the first rounds
+        pick decided most of the cost (on iris_like, the same scene, 10.8-20 rad over seeds).
+        :attr:`RouteMethod.COVER_SEARCH` only (the greedy route is jittered every round).
+    challenger_ratio
+        A diversified round's shortcut path costing at most this many times the best path's
+        cost gets its swap phase (a phase lowered such paths by 5-15 % on iris_like).
+    rare_viewers, rare_samples, rare_sigma
+        Every round adds ``rare_samples`` perturbations (``rare_sigma`` radians per joint) of
+        the candidates that see the *rare* points, those fewer than ``rare_viewers`` allowed
+        candidates see (but one does), shared evenly between the points: a point behind an
+        obstacle seen from one awkward configuration gets viewers nearer the rest of the tour.
     swap
         Options of every pass.
     viewpoint
@@ -293,13 +310,18 @@ class TourOptions:
     leg_shortcut_rounds: int = 4
     smooth: bool = True
     smooth_rounds: int = 20
-    roadmap_smooth_rounds: int = 60
+    roadmap_smooth_rounds: int = 30
     smooth_pull_share: float = 0.5
     smooth_time_s: float = 5.0
     swap_share: float = 0.4
     swap_passes: int = 50
-    swap_patience: int = 3
-    swap_shortcut_rounds: int = 40
+    swap_patience: int = 2
+    swap_shortcut_rounds: int = 20
+    diversify_noise: float = 0.5
+    challenger_ratio: float = 1.3
+    rare_viewers: int = 30
+    rare_samples: int = 600
+    rare_sigma: float = 0.25
     swap: SwapOptions = field(default_factory=SwapOptions)
     viewpoint: ViewpointOptions | None = field(default=None, compare=False)
 
@@ -312,14 +334,18 @@ class TourOptions:
         require_counts(self, ("improve_rounds", "first_samples", "random_samples", "start_samples",
                               "local_samples", "frontier_samples", "first_frontier_batches", "frontier_batches",
                               "ik_per_round", "route_moves", "lazy_rounds", "searches_per_round", "smooth_rounds",
-                              "roadmap_smooth_rounds", "swap_passes", "swap_shortcut_rounds"), 0)
+                              "roadmap_smooth_rounds", "swap_passes", "swap_shortcut_rounds", "rare_samples"), 0)
         require_counts(self, ("ik_per_point", "tour_passes", "ik_from_round", "roadmap_neighbours",
-                              "roadmap_final_neighbours",
-                              "roadmap_connect_iterations", "swap_patience"), 1)
+                              "roadmap_final_neighbours", "roadmap_connect_iterations", "swap_patience",
+                              "rare_viewers"), 1)
         if not 0.0 <= self.min_improvement < 1.0:
             raise ValueError(f"min_improvement must be a fraction in [0, 1), got {self.min_improvement}")
-        if not (self.local_sigma >= 0.0 and self.frontier_sigma >= 0.0):
-            raise ValueError("local_sigma and frontier_sigma must be >= 0 radians")
+        if not (self.local_sigma >= 0.0 and self.frontier_sigma >= 0.0 and self.rare_sigma >= 0.0):
+            raise ValueError("local_sigma, frontier_sigma and rare_sigma must be >= 0 radians")
+        if not 0.0 <= self.diversify_noise < 1.0:
+            raise ValueError(f"diversify_noise must be a fraction in [0, 1), got {self.diversify_noise}")
+        if not self.challenger_ratio >= 1.0:
+            raise ValueError(f"challenger_ratio must be >= 1, got {self.challenger_ratio}")
         if not 0.0 <= self.swap_share <= 1.0:
             raise ValueError(f"swap_share must be a fraction in [0, 1], got {self.swap_share}")
         if not isinstance(self.swap, SwapOptions):
@@ -498,6 +524,8 @@ class _TourRun:
         #: The best path the last swap phase ended on, and the phases, passes and swaps so far.
         self.swapped: np.ndarray | None = None
         self.swaps = {"phases": 0, "passes": 0, "swaps": 0}
+        #: Diversified rounds so far (:attr:`TourOptions.diversify_noise`).
+        self.diversified = 0
 
     @property
     def roadmap_legs(self) -> RoadmapLegs | None:
@@ -553,12 +581,9 @@ class _TourRun:
         stall = 0
         while self.rounds < self.options.max_iterations and not self.expired():
             self.rounds += 1
-            stall = 0 if self._round() else stall + 1
-            if self._swap_due(at_end=False):
-                # unless the window is the whole run, the clock chose this phase: not reproducible
-                self.time_hit = self.time_hit or self.options.swap_share < 1.0
-                if self._swap_phase():
-                    stall = 0
+            stall = 0 if (self._diversified_round() if self._diversify_due() else self._round()) else stall + 1
+            if self._swap_due(at_end=False) and self._swap_phase():
+                stall = 0
             if self.expired() or (stall > self.options.improve_rounds and self.coverage_final(self.best.seen)):
                 break
             self._more_candidates()
@@ -574,23 +599,36 @@ class _TourRun:
                 or len(self.best.path) < DIRECT_WAYPOINTS or self.expired()
                 or not self.coverage_final(self.best.seen)):
             return False
-        if at_end:
-            return True
+        return at_end or self._in_window()
+
+    def _in_window(self) -> bool:
+        """Whether the run is in the last ``swap_share`` of its time (swaps and diversified
+        rounds); the clock decides, so (below 1) the run is marked as cut by time."""
         end = self.deadline.at  # finite: the run's deadline is capped at max_time_s
-        return math.isfinite(end) and time.perf_counter() >= end - o.swap_share * (end - self.t0)
+        inside = math.isfinite(end) and time.perf_counter() >= end - self.options.swap_share * (end - self.t0)
+        self.time_hit = self.time_hit or (inside and self.options.swap_share < 1.0)
+        return inside
 
     def _swap_phase(self) -> bool:
-        """View-swap passes on the best path (each that swapped followed by a shortcut) until
-        ``swap_patience`` passes in a row swap nothing, ``swap_passes`` or the deadline; every
-        shorter path is offered, the last one adopted. Returns whether the best path got shorter
-        by more than ``min_improvement`` (the rounds' rule for an improvement)."""
-        o, problem = self.options, self.problem
-        start = path = self.best.path
-        start_cost = problem.path_cost(start)
-        raw_cost = self.best.raw_cost  # the phase shortens the round's path: its raw cost stays
+        """A phase of view swaps (:meth:`_swap_passes`) on the best path; the best path it leaves
+        is adopted. Returns whether the best path got shorter by more than ``min_improvement``
+        (the rounds' rule for an improvement)."""
+        start = self.best.path
+        start_cost = self.problem.path_cost(start)
+        self._swap_passes(start, self.best.raw_cost)  # the phase shortens the round's path: its raw cost stays
+        if self.best.path is not start and not self.expired():
+            self.route = self._adopt(self.best.path, self.vis.seen(self.best.path))
+        self.swapped = self.best.path
+        return self.problem.path_cost(self.best.path) < (1.0 - self.options.min_improvement) * start_cost
+
+    def _swap_passes(self, path: np.ndarray, raw_cost: float | None) -> None:
+        """One phase on ``path``: view-swap passes (each that swapped followed by a shortcut)
+        until ``swap_patience`` passes in a row swap nothing, ``swap_passes`` or the deadline;
+        every path is offered (with the raw cost ``raw_cost`` of the round it came from)."""
+        o = self.options
         idle = passes = 0
         while passes < o.swap_passes and idle < o.swap_patience and not self.expired():
-            path, stats = swap_pass(problem, path, self.pool.configs, self.pool.seen, o.swap, self.rng)
+            path, stats = swap_pass(self.problem, path, self.pool.configs, self.pool.seen, o.swap, self.rng)
             passes += 1
             self.swaps["swaps"] += stats.swaps
             idle = 0 if stats.swaps else idle + 1
@@ -601,10 +639,6 @@ class _TourRun:
             self._offer(path, self.vis.seen(path).any(axis=0), raw_cost)
         self.swaps["phases"] += 1
         self.swaps["passes"] += passes
-        if self.best.path is not start and not self.expired():
-            self.route = self._adopt(self.best.path, self.vis.seen(self.best.path))
-        self.swapped = self.best.path
-        return problem.path_cost(self.best.path) < (1.0 - o.min_improvement) * start_cost
 
     def _pick_legs(self, rate: float) -> None:
         """The leg planner of ``options.leg_mode``; ``rate`` is the fraction of the first uniform
@@ -668,6 +702,7 @@ class _TourRun:
         self._add_local()
         self._add_uniform(self.options.random_samples)
         self._add_frontier(self.options.frontier_batches)
+        self._add_rare()
 
     def _add_local(self) -> None:
         """Gaussian perturbations of the best route's viewpoints (the start too while the route
@@ -678,6 +713,23 @@ class _TourRun:
         per = max(1, self.options.local_samples // len(nodes))
         qs = np.vstack([self.sampler.gaussian(self.pool.configs[i], self.options.local_sigma, per) for i in nodes])
         self._add(qs)
+
+    def _add_rare(self) -> None:
+        """``rare_samples`` perturbations of the viewers of the rare points (seen by fewer than
+        ``rare_viewers`` allowed candidates, and by one), shared evenly between the points, each
+        about one of the point's viewers drawn at random."""
+        o = self.options
+        if not o.rare_samples or o.rare_sigma == 0.0 or self.expired():
+            return
+        allowed = self.pool.allowed()
+        seen = self.pool.seen[allowed]
+        viewers = seen.sum(axis=0)
+        rare = np.flatnonzero((viewers > 0) & (viewers < o.rare_viewers))
+        if not len(rare):
+            return
+        per = max(1, o.rare_samples // len(rare))
+        centres = np.vstack([self.pool.configs[self.rng.choice(allowed[seen[:, k]], size=per)] for k in rare])
+        self._add(self.sampler.gaussian(centres, o.rare_sigma, len(centres)))
 
     def _pool_ahead(self) -> bool:
         """Whether the allowed candidates see more than :data:`COVERAGE_FIRST_GAP` of the points
@@ -753,6 +805,41 @@ class _TourRun:
         return int(self.best.seen.sum()) > before_seen or (
             self.problem.path_cost(self.best.path) < (1.0 - self.options.min_improvement) * before_cost)
 
+    def _diversify_due(self) -> bool:
+        """Whether this round routes afresh (:attr:`TourOptions.diversify_noise`): the covering-tour
+        search, the coverage of the best path final, the run in the last ``swap_share`` of its time."""
+        o = self.options
+        return (o.diversify_noise > 0.0 and o.swap_share > 0.0 and o.route is RouteMethod.COVER_SEARCH
+                and self.coverage_final(self.best.seen) and self._in_window())
+
+    def _diversified_round(self) -> bool:
+        """A round on a fresh, jittered route (another basin than the best route's): its path is
+        built and shortcut like a round's, and gets a swap phase of its own when it sees what the
+        best path sees within ``challenger_ratio`` of its cost; the best path it leaves is
+        adopted. Returns whether it improved the best path (the rounds' rule)."""
+        o, problem = self.options, self.problem
+        self.diversified += 1
+        start, before_seen, before_cost = self.best.path, int(self.best.seen.sum()), problem.path_cost(self.best.path)
+        path, visited, seen = self._connect_route(self._settled_route(diversify=True))
+        raw_cost = problem.path_cost(path)
+        self._offer(path, seen, raw_cost)
+        if o.smooth and len(path) > DIRECT_WAYPOINTS and not self.expired():
+            path = self._smooth(path, final=True)
+            seen = self.vis.seen(path).any(axis=0)
+            self._offer(path, seen, raw_cost)
+        close = problem.path_cost(path) <= o.challenger_ratio * before_cost
+        if o.swap_share > 0.0 and o.swap_passes and close and int(seen.sum()) >= before_seen:  # 0: no swaps at all
+            self._swap_passes(path, raw_cost)
+            if self.best.path is not start:
+                self.swapped = self.best.path  # the phase's own end: no second phase on it
+        self.last_gain = int(self.best.seen.sum()) > before_seen
+        if self.best.path is start:
+            return False
+        self.route = visited
+        if not self.expired():  # adoption joins every new waypoint: no work past the deadline
+            self.route = self._adopt(self.best.path, self.vis.seen(self.best.path))
+        return self.last_gain or problem.path_cost(self.best.path) < (1.0 - o.min_improvement) * before_cost
+
     def _pool_costs(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Leg-cost estimates between pool candidates: the roadmap's (it holds every leg planned), or
         the leg planner's with the true costs of the legs already planned."""
@@ -774,14 +861,14 @@ class _TourRun:
             self.fixed_cost = COVER_FIXED_FRACTION * float(np.median(d)) if len(d) else 1.0
         return self.fixed_cost
 
-    def _settled_route(self) -> list[int]:
-        """Route, try the route's new legs cheaply, re-route while some of them failed (at most
-        ``lazy_rounds`` times)."""
-        order = self._route()
+    def _settled_route(self, diversify: bool = False) -> list[int]:
+        """Route (afresh and jittered with ``diversify``), try the route's new legs cheaply,
+        re-route while some of them failed (at most ``lazy_rounds`` times)."""
+        order = self._route(diversify)
         for _ in range(self.options.lazy_rounds):
             if self.expired() or not self._try_legs(order):
                 break
-            order = self._route()
+            order = self._route(diversify)
         return order
 
     def _try_legs(self, order: list[int]) -> bool:
@@ -855,8 +942,9 @@ class _TourRun:
             else:
                 self.cache.put(source, target, seg, self.problem.path_cost(seg))
 
-    def _route(self) -> list[int]:
-        """The route of this round: pool indices, the start first."""
+    def _route(self, diversify: bool = False) -> list[int]:
+        """The route of this round: pool indices, the start first; with ``diversify`` (the
+        covering-tour search) no warm start and a jittered construction."""
         o, pool = self.options, self.pool
         candidates = self._route_candidates()
         needed = min(self.needed_total, int(pool.seen[candidates].any(axis=0).sum()))
@@ -864,6 +952,9 @@ class _TourRun:
         if o.route is RouteMethod.GREEDY:
             noise = 0.0 if self.rounds == 1 else RECOVER_NOISE
             return route_greedy(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes, self.rng, noise)
+        if diversify:
+            return route_cover_search(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes,
+                                      o.route_moves, deadline=self.deadline, rng=self.rng, noise=o.diversify_noise)
         warm = [i for i in self.route if not pool.banned[i]]
         return route_cover_search(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes,
                                   o.route_moves, warm=warm, deadline=self.deadline)
@@ -975,6 +1066,7 @@ class _TourRun:
                  "route": self.options.route.value, "route_viewpoints": len(self.route) - 1,
                  "legs": None if self.leg_mode is None else self.leg_mode.value,
                  "unseeable_points": unseeable, "target_coverage": self.target_frac, "swaps": dict(self.swaps),
+                 "diversified_rounds": self.diversified,
                  "progress": self.log.to_list()}
         if self.time_hit or legs.time_capped:
             extra["budget_hit"] = "time"

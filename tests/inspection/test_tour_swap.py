@@ -18,7 +18,9 @@ from planner.inspection.view_swap import SwapOptions
 ROOT = Path(__file__).resolve().parents[2]
 #: Caps generous enough that only the counts bind: the swap phase is the one at the run's end
 #: (between rounds it would start only in the last ``swap_share`` of the 600 s).
-SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0}
+#: No diversified rounds (their challengers get phases of their own): the phase measured is the
+#: one on the best path.
+SLOW_OK = {"max_time_s": 600.0, "connect_time_s": 60.0, "smooth_time_s": 60.0, "diversify_noise": 0.0}
 #: iris_like (cspace): three rounds to a 95 % target (reached, so the coverage is final and the
 #: phase runs), a short phase of at most 4 passes with 10 shortcut rounds after each.
 IRIS = {"max_iterations": 3, "coverage": 0.95, "swap_passes": 4, "swap_shortcut_rounds": 10, **SLOW_OK}
@@ -68,7 +70,7 @@ def assert_progress_ends_at(problem, res):
 def test_iris_swap_phase_shortens_the_tour(iris, iris_runs):
     """Same seed with and without swaps: both valid; the swapped path sees at least as much and
     costs at least 0.5 rad less (measured 13.76 -> 12.76 rad, -1.0 rad, -7.3 %). One phase of
-    3-4 passes (it ends on ``swap_patience`` = 3 idle passes or the 4 passes) with swaps."""
+    2-4 passes (it ends on ``swap_patience`` = 2 idle passes or the 4 passes) with swaps."""
     base, swapped = iris_runs["base"], iris_runs["swapped"]
     rb, rs = check_path(iris, base.path), check_path(iris, swapped.path)
     assert rb.valid, rb.problems
@@ -78,7 +80,7 @@ def test_iris_swap_phase_shortens_the_tour(iris, iris_runs):
     assert rs.cost <= rb.cost - 0.5, (rb.cost, rs.cost)
     assert base.extra["swaps"] == {"phases": 0, "passes": 0, "swaps": 0}
     stats = swapped.extra["swaps"]
-    assert stats["phases"] == 1 and 3 <= stats["passes"] <= 4 and stats["swaps"] >= 1
+    assert stats["phases"] == 1 and 2 <= stats["passes"] <= 4 and stats["swaps"] >= 1
     np.testing.assert_array_equal(swapped.path[0], iris.start)
 
 
@@ -96,7 +98,7 @@ def test_room_swap_phase_is_never_worse(room, room_runs):
         assert rs.cost <= rb.cost + 1e-9
         assert base.extra["swaps"]["phases"] == 0
         stats = swapped.extra["swaps"]
-        assert stats["phases"] == 1 and 3 <= stats["passes"] <= 50  # ends on 3 idle passes at the soonest
+        assert stats["phases"] == 1 and 2 <= stats["passes"] <= 50  # ends on 2 idle passes at the soonest
         # the raw cost stays the round path's (before its shortcut and the swaps), not lost
         assert swapped.extra["raw_cost"] is not None and swapped.extra["raw_cost"] >= rs.cost - 1e-9
         total["base"] += rb.cost
@@ -150,7 +152,7 @@ def test_bad_swap_options(kwargs):
 def test_swap_option_defaults_and_edges():
     """The documented defaults; the edges of every range are accepted."""
     o = TourOptions()
-    assert (o.swap_share, o.swap_passes, o.swap_patience, o.swap_shortcut_rounds) == (0.4, 50, 3, 40)
+    assert (o.swap_share, o.swap_passes, o.swap_patience, o.swap_shortcut_rounds) == (0.4, 50, 2, 20)
     assert o.swap == SwapOptions()
     for kwargs in ({"swap_share": 0.0}, {"swap_share": 1.0}, {"swap_passes": 0}, {"swap_patience": 1},
                    {"swap_shortcut_rounds": 0}, {"swap": SwapOptions(max_window=1)}):
