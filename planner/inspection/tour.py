@@ -115,6 +115,9 @@ PLANNER_NAME = "viewpoint-tour"
 COVER_FIXED_FRACTION = 0.2
 #: Relative noise of the greedy cover's scores in the improvement rounds (dimensionless).
 RECOVER_NOISE = 0.3
+#: First round after which rare-point samples are added: the first rounds race for coverage, and
+#: a larger pool slows them.
+RARE_FROM_ROUND = 2
 #: Waypoints of a direct motion (its two ends): a longer leg came from a search.
 DIRECT_WAYPOINTS = 2
 #: Factor on the estimated cost of a leg the cheap attempts could not join, or that the leg
@@ -717,9 +720,10 @@ class _TourRun:
     def _add_rare(self) -> None:
         """``rare_samples`` perturbations of the viewers of the rare points (seen by fewer than
         ``rare_viewers`` allowed candidates, and by one), shared evenly between the points, each
-        about one of the point's viewers drawn at random."""
+        about one of the point's viewers drawn at random; none before round
+        :data:`RARE_FROM_ROUND`."""
         o = self.options
-        if not o.rare_samples or o.rare_sigma == 0.0 or self.expired():
+        if not o.rare_samples or o.rare_sigma == 0.0 or self.expired() or self.rounds < RARE_FROM_ROUND:
             return
         allowed = self.pool.allowed()
         seen = self.pool.seen[allowed]

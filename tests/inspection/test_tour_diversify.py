@@ -16,7 +16,7 @@ from planner.core.pathcheck import check_path
 from planner.files.problem_file import load_problem
 from planner.inspection.cover import jitter
 from planner.inspection.routing import CoverSearch, route_cover_search
-from planner.inspection.tour import TourOptions, _TourRun, plan_viewpoint_tour
+from planner.inspection.tour import RARE_FROM_ROUND, TourOptions, _TourRun, plan_viewpoint_tour
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Caps far above what the counts take: only the counts bind.
@@ -93,8 +93,9 @@ def test_route_cover_search_jittered_is_reproducible_and_covers():
 
 # --------------------------------------------------------------------------- rare-point samples
 def test_rare_samples_add_viewers_of_the_rare_points(iris):
-    """After 300 uniform candidates, one call adds viewers of the points fewer than 30 candidates
-    see: most such points gain viewers, and no more than ``rare_samples`` candidates join."""
+    """After 300 uniform candidates, one call (from round :data:`RARE_FROM_ROUND` on) adds viewers
+    of the points fewer than 30 candidates see: most such points gain viewers, and no more than
+    ``rare_samples`` candidates join."""
     options = TourOptions(rare_samples=600, rare_viewers=30, **SLOW_OK)
     run = _TourRun(iris, options, np.random.default_rng(0), time.perf_counter(), Deadline.until(math.inf), None)
     run._add_uniform(300)
@@ -102,13 +103,15 @@ def test_rare_samples_add_viewers_of_the_rare_points(iris):
     rare = (before > 0) & (before < 30)
     assert rare.sum() >= 10
     size = len(run.pool)
+    run._add_rare()  # the first rounds race for coverage: none yet
+    assert len(run.pool) == size
+    run.rounds = RARE_FROM_ROUND
     run._add_rare()
     after = run.pool.seen.sum(axis=0)
     assert 0 < len(run.pool) - size <= 600
     gained = after[rare] > before[rare]
     assert gained.mean() >= 0.8, (int(gained.sum()), int(rare.sum()))
-    # the points with no viewer yet get none from it (they have no viewer to perturb)...
-    # ...but every added candidate is valid and sees something (the pool's rule)
+    # every added candidate is valid and sees something (the pool's rule)
     added = run.pool.configs[size:]
     assert iris.validity.is_valid(added).all()
     assert run.pool.seen[size:].any(axis=1).all()
@@ -118,6 +121,7 @@ def test_no_rare_samples_without_budget(iris):
     run = _TourRun(iris, TourOptions(rare_samples=0, **SLOW_OK), np.random.default_rng(0), time.perf_counter(),
                    Deadline.until(math.inf), None)
     run._add_uniform(300)
+    run.rounds = RARE_FROM_ROUND
     size = len(run.pool)
     run._add_rare()
     assert len(run.pool) == size

@@ -164,9 +164,9 @@ def test_phases_between_rounds_when_the_window_is_the_whole_run(iris, iris_runs)
     """``swap_share = 1``: every round that changed the best path, once the coverage is final, is
     followed by a phase (the clock plays no part, so the run stays reproducible and is not marked
     as cut by time); the path is valid and at least as good as the end-only run's."""
-    opts = TourOptions(swap_share=1.0, **{**IRIS, "max_iterations": 4})  # final after round 3: 2 phases
-    a = plan_viewpoint_tour(iris, opts, np.random.default_rng(IRIS_SEED))
-    b = plan_viewpoint_tour(iris, opts, np.random.default_rng(IRIS_SEED))
+    opts = TourOptions(swap_share=1.0, **{**IRIS, "max_iterations": 4})  # seed 2: final after round 2, 2 phases
+    a = plan_viewpoint_tour(iris, opts, np.random.default_rng(2))
+    b = plan_viewpoint_tour(iris, opts, np.random.default_rng(2))
     np.testing.assert_array_equal(a.path, b.path)
     assert a.extra["swaps"]["phases"] >= 2, a.extra["swaps"]  # between rounds, then (maybe) at the end
     assert "budget_hit" not in a.extra
