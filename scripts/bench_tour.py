@@ -11,7 +11,8 @@ Three parts, each one function; every path is re-checked with :func:`planner.cor
     final paths' shortest prefixes seeing 81, 83 and 99 % of the viewable points.
     The runs take ``--seeds`` seeds from ``--first-seed`` on. Seeds 0-9 tuned the tour's
     defaults, so seeds from 10 on are the held-out measure (on iris_like their final cost median
-    was 14.2 rad against 13.6-13.8 for seeds 0-9 before the view swaps, 13.2-13.5 with them).
+    was 14.2 rad against 13.6-13.8 for seeds 0-9 before the view swaps, 13.2-13.5 with them; on
+    the slower machine of 2026-12-22, 14.9 before the diversified rounds, 13.0 with them).
 ``room``
     ``problems/room_inspection.json`` (joints metric) with the default options over
     ``--room-seeds`` seeds: full-coverage count, median planning time and cost; with

@@ -32,12 +32,16 @@ best path from its first round on:
    it at once); kept when it lowers the cost in the scene's metric. With the roadmap, the best
    path is *adopted*: its waypoints join the pool and its motions the roadmap, and the next
    route starts from it, so later rounds improve on the shortcut path rather than re-derive it.
-6. **Swap.** In the last ``swap_share`` of the run's time, once the coverage is final, every
-   round that changed the best path is followed by a phase of view swaps on it
+6. **Swap and diversify.** In the last ``swap_share`` of the run's time, once the coverage is
+   final, every round that changed the best path is followed by a phase of view swaps on it
    (:mod:`planner.inspection.view_swap`: a stretch of the path replaced by one pool candidate or
    local sample that sees what only that stretch sees, on true leg costs), each pass shortcut;
    the result is adopted like a shortcut path. A run that ends on its counts gets one phase at
-   its end.
+   its end. In the same window the rounds are *diversified*: each routes afresh with a jittered
+   construction (another order of the regions on the grown pool), and its shortcut path, when
+   close to the best path's cost, gets a phase of its own. From the second round on, the
+   viewers of the points few candidates see are perturbed (*rare-point samples*), so such a
+   point gets viewers nearer the rest of the tour.
 7. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
    ``improve_rounds`` rounds in a row without a better path; every improvement goes into
    ``extra["progress"]``.
@@ -249,7 +253,8 @@ class TourOptions:
         coverage is final (a phase never trades coverage for cost). On iris_like
         (held-out seeds 10-19, 10 s, two runs sharing the machine) 0.4 gave a final cost median
         of 13.24 rad against 14.21 without, 0.3 gave 13.29 and 0.6 13.75; ``bench_tour.py`` on a
-        quiet machine gives 13.19-13.49 in three runs (14.19 without). The clock decides when such a
+        quiet machine gave 13.19-13.49 in three runs (14.19 without), before the diversified
+        rounds (which share the window). The clock decides when such a
         phase starts (below 1), so a run with one is marked as cut by time; 1 puts every round in
         the window (count-bounded and reproducible).
     swap_passes, swap_patience
@@ -259,22 +264,30 @@ class TourOptions:
     swap_shortcut_rounds
         Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour).
     diversify_noise
-        Once the coverage is final, every round routes afresh: no warm start from the best
-        route, the greedy construction's scores jittered by this relative noise
-        (:func:`~planner.inspection.cover.jitter`, dimensionless in ``[0, 1)``), so the round
+        In the last ``swap_share`` of the run's time, once the coverage is final, every round
+        routes afresh: no warm start from the best route, the greedy construction's scores
+        jittered by this relative noise (:func:`~planner.inspection.cover.jitter`,
+        dimensionless in ``[0, 1)``), so the round
         tries another *basin* (order of the regions) on the grown pool; its shortcut path gets a
         swap phase of its own when within :attr:`challenger_ratio` of the best path's cost.
         ``0``: rounds warm-start from the best route throughout. The basin the first rounds
         pick decided most of the cost (on iris_like, the same scene, 10.8-20 rad over seeds).
-        :attr:`RouteMethod.COVER_SEARCH` only (the greedy route is jittered every round).
+        :attr:`RouteMethod.COVER_SEARCH` only (the greedy route is jittered every round). With
+        the rare-point samples and the shorter phases, iris_like (seeds 10-29, 10 s, runs in
+        pairs) went from a final cost median of 14.10-14.15 rad to 12.88; without the rare-point
+        samples 13.9, with only the shorter phases 14.4, a noise of 0.8 the same as 0.5 (these
+        three with diversified rounds from the final coverage on, not only in the window; the
+        run-to-run spread of such a median is about 0.4 rad).
     challenger_ratio
         A diversified round's shortcut path costing at most this many times the best path's
-        cost gets its swap phase (a phase lowered such paths by 5-15 % on iris_like).
+        cost gets its swap phase (on iris_like a phase lowered such paths by 4-10 %).
     rare_viewers, rare_samples, rare_sigma
         Every round adds ``rare_samples`` perturbations (``rare_sigma`` radians per joint) of
         the candidates that see the *rare* points, those fewer than ``rare_viewers`` allowed
         candidates see (but one does), shared evenly between the points: a point behind an
         obstacle seen from one awkward configuration gets viewers nearer the rest of the tour.
+        From round :data:`RARE_FROM_ROUND` on (from the first round, the first second had fewer
+        rounds; only once the coverage is final, the final cost median was 14.2 against 13.8).
     swap
         Options of every pass.
     viewpoint
@@ -832,7 +845,7 @@ class _TourRun:
             seen = self.vis.seen(path).any(axis=0)
             self._offer(path, seen, raw_cost)
         close = problem.path_cost(path) <= o.challenger_ratio * before_cost
-        if o.swap_share > 0.0 and o.swap_passes and close and int(seen.sum()) >= before_seen:  # 0: no swaps at all
+        if o.swap_passes and close and int(seen.sum()) >= before_seen:
             self._swap_passes(path, raw_cost)
             if self.best.path is not start:
                 self.swapped = self.best.path  # the phase's own end: no second phase on it
