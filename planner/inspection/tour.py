@@ -119,8 +119,9 @@ PLANNER_NAME = "viewpoint-tour"
 COVER_FIXED_FRACTION = 0.2
 #: Relative noise of the greedy cover's scores in the improvement rounds (dimensionless).
 RECOVER_NOISE = 0.3
-#: First round after which rare-point samples are added: the first rounds race for coverage, and
-#: a larger pool slows them.
+#: First round after which rare-point samples are added, so the first rounds (the race for
+#: coverage) stay as they were; from round 0 on gave a final cost median within the noise of it
+#: on iris_like (13.77 against 13.25 rad, seeds 10-29).
 RARE_FROM_ROUND = 2
 #: Waypoints of a direct motion (its two ends): a longer leg came from a search.
 DIRECT_WAYPOINTS = 2
@@ -286,8 +287,8 @@ class TourOptions:
         the candidates that see the *rare* points, those fewer than ``rare_viewers`` allowed
         candidates see (but one does), shared evenly between the points: a point behind an
         obstacle seen from one awkward configuration gets viewers nearer the rest of the tour.
-        From round :data:`RARE_FROM_ROUND` on (from the first round, the first second had fewer
-        rounds; only once the coverage is final, the final cost median was 14.2 against 13.8).
+        From round :data:`RARE_FROM_ROUND` on (only once the coverage is final, the final cost
+        median on iris_like was 14.2 rad against 13.8).
     swap
         Options of every pass.
     viewpoint
@@ -819,6 +820,11 @@ class _TourRun:
         log.debug("round %d: %d viewpoints, %d candidates, best coverage %.3f cost %.3f", self.rounds,
                   len(visited) - 1, len(self.pool), float(self.best.seen.mean()),
                   self.problem.path_cost(self.best.path))
+        return self._improved(before_seen, before_cost)
+
+    def _improved(self, before_seen: int, before_cost: float) -> bool:
+        """The rounds' rule for an improvement of the best path since it saw ``before_seen``
+        points at ``before_cost``: more coverage, or a cost lower by more than ``min_improvement``."""
         return int(self.best.seen.sum()) > before_seen or (
             self.problem.path_cost(self.best.path) < (1.0 - self.options.min_improvement) * before_cost)
 
@@ -855,7 +861,7 @@ class _TourRun:
         self.route = visited
         if not self.expired():  # adoption joins every new waypoint: no work past the deadline
             self.route = self._adopt(self.best.path, self.vis.seen(self.best.path))
-        return self.last_gain or problem.path_cost(self.best.path) < (1.0 - o.min_improvement) * before_cost
+        return self._improved(before_seen, before_cost)
 
     def _pool_costs(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Leg-cost estimates between pool candidates: the roadmap's (it holds every leg planned), or
@@ -969,12 +975,10 @@ class _TourRun:
         if o.route is RouteMethod.GREEDY:
             noise = 0.0 if self.rounds == 1 else RECOVER_NOISE
             return route_greedy(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes, self.rng, noise)
-        if diversify:
-            return route_cover_search(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes,
-                                      o.route_moves, deadline=self.deadline, rng=self.rng, noise=o.diversify_noise)
-        warm = [i for i in self.route if not pool.banned[i]]
+        warm = None if diversify else [i for i in self.route if not pool.banned[i]]
         return route_cover_search(pool.seen, self._pool_costs, candidates, needed, fixed, o.tour_passes,
-                                  o.route_moves, warm=warm, deadline=self.deadline)
+                                  o.route_moves, warm=warm, deadline=self.deadline,
+                                  rng=self.rng if diversify else None, noise=o.diversify_noise if diversify else 0.0)
 
     def _connect_route(self, order: list[int]) -> tuple[np.ndarray, list[int], np.ndarray]:
         """The path through ``order`` leg by leg (every better prefix is offered as the best path);
