@@ -7,6 +7,7 @@ iris-like scenes with those obstacle seeds instead (``iris_like_seed7.json``, ..
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import math
 from pathlib import Path
@@ -21,6 +22,8 @@ from planner.core.validity import ArmValidity
 from planner.core.world import World
 from planner.files.atomic import write_json_atomic
 from planner.files.problem_file import problem_to_dict
+from planner.inspection.coverage import COUNT_SLACK
+from planner.inspection.viewable import ViewableOptions, estimate_viewable
 
 #: The seed's room: a 20-unit-thick U-shaped wall, outer box [80, 220]^2, room [100, 200]^2,
 #: open at the bottom between ``gap[0]`` and ``gap[1]``.
@@ -115,11 +118,20 @@ IRIS_SEED = 2024
 IRIS_START = np.array([math.pi / 2, 0.0, 0.0, 0.0, 0.0])
 #: Motion-check resolution for the 2 x 2 world (workspace units).
 IRIS_RESOLUTION = 0.05
+#: Target coverage of an iris-like scene: this share of the points some configuration sees
+#: (fraction). Some points of such a scene cannot be seen at all (iris_like: the base's own point
+#: and 6 behind the bar against the left wall), so a target of every point is never reached;
+#: research benchmarks count coverage of the viewable points, and issue 12 asks for 99 % of them.
+IRIS_VIEWABLE_SHARE = 0.99
+#: Uniform samples (and the seed) of the viewable-point estimate that sets the target: enough to
+#: find the points only a few configurations see (iris_like: 393 of 400; 4000 find 391).
+IRIS_VIEWABLE_SAMPLES, IRIS_VIEWABLE_SEED = 200_000, 0
 
 
 def iris_like(seed: int = IRIS_SEED, name: str = "iris_like") -> Problem:
     """5-link arm on the bottom edge of [0, 2]^2, ten random boxes, 400 boundary points; paths
-    priced in cspace (radians), as in the research benchmark.
+    priced in cspace (radians), as in the research benchmark; the target coverage is 99 % of the
+    viewable points (:func:`iris_target`).
 
     Boxes that would make the start configuration invalid are redrawn (seeded by ``seed``).
     """
@@ -144,9 +156,18 @@ def iris_like(seed: int = IRIS_SEED, name: str = "iris_like") -> Problem:
         np.stack([side - k, np.full_like(k, side)], axis=1),  # top, right to left
         np.stack([np.zeros_like(k), side - k], axis=1),       # left, top to bottom
     ])
-    return Problem(name=name, arm=arm, world=World(bounds, tuple(boxes)),
-                   start=IRIS_START.copy(), inspection=Inspection(points=pts),
-                   motion_options=MotionOptions(resolution=IRIS_RESOLUTION), cost_metric=Metric.CSPACE)
+    problem = Problem(name=name, arm=arm, world=World(bounds, tuple(boxes)),
+                      start=IRIS_START.copy(), inspection=Inspection(points=pts),
+                      motion_options=MotionOptions(resolution=IRIS_RESOLUTION), cost_metric=Metric.CSPACE)
+    return dataclasses.replace(problem, inspection=Inspection(points=pts, coverage=iris_target(problem)))
+
+
+def iris_target(problem: Problem) -> float:
+    """The target coverage (fraction of all points): :data:`IRIS_VIEWABLE_SHARE` of the points
+    the viewable-point estimate finds, rounded up to whole points."""
+    options = ViewableOptions(samples=IRIS_VIEWABLE_SAMPLES)
+    viewable = estimate_viewable(problem, options, np.random.default_rng(IRIS_VIEWABLE_SEED)).count
+    return math.ceil(IRIS_VIEWABLE_SHARE * viewable - COUNT_SLACK) / problem.n_points
 
 
 BUILDERS = (room_motion, room_inspection, cluttered_motion, snake_inspection, iris_like)

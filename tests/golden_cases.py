@@ -1,14 +1,21 @@
-"""Recorded planner outputs that a refactoring must reproduce byte for byte.
+"""Recorded planner outputs that a refactoring must reproduce.
 
 Every planner runs on every bundled problem it applies to, seeds 0-2, bounded by iteration
 counts (the time caps are far away), and the path file it would write is kept under
 ``tests/golden/`` without its wall-clock fields. ``PLANNER_RECORD_GOLDEN=1 pytest
 tests/test_golden.py`` records them anew; only do that for a change that means to alter results.
+
+A run must reproduce its recording exactly (:func:`first_difference`): the same keys, lengths,
+strings, integers and flags, and every float to :data:`FLOAT_RTOL`. That tolerance is the
+round-off of one platform against another (numpy's SIMD kernels differ from one CPU to the next in
+the last bits: on an AVX-512 machine the snake's tour waypoints came out 2e-15 rad from their
+recording), while a change of behaviour moves a path by far more, or changes its length.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +45,8 @@ INSPECTION_BUDGETS = {
 }
 #: Planner options besides the budgets: the tour's inner stages get time caps as far away.
 EXTRA_OPTIONS = {"viewpoint-tour": {"connect_time_s": TIME_CAP_S, "smooth_time_s": TIME_CAP_S}}
+#: Relative (and, near zero, absolute) tolerance of a recorded float: platform round-off.
+FLOAT_RTOL = 1e-9
 #: (problem, smoothing method) pairs whose smoothed path is recorded too.
 SMOOTHED = (("room_motion", "all"), ("room_inspection", "shortcut"))
 @dataclass(frozen=True)
@@ -101,3 +110,27 @@ def path(case: Case) -> Path:
 def to_text(data: dict[str, Any]) -> str:
     """Canonical JSON text: sorted keys, full float precision."""
     return json.dumps(without_timing(data), indent=1, sort_keys=True, allow_nan=True) + "\n"
+
+
+def first_difference(got: Any, want: Any, where: str = "") -> str | None:
+    """Where the JSON values ``got`` and ``want`` first differ beyond round-off (``None``: nowhere).
+
+    Floats match within :data:`FLOAT_RTOL` (relative, or absolute near zero; NaN matches NaN);
+    everything else (keys, lengths, strings, integers, booleans, ``None``) must be equal.
+    """
+    if isinstance(got, dict) and isinstance(want, dict):
+        if sorted(got) != sorted(want):
+            return f"{where or '.'}: keys {sorted(set(got) ^ set(want))} differ"
+        return next((d for k in sorted(got) if (d := first_difference(got[k], want[k], f"{where}.{k}"))), None)
+    if isinstance(got, list) and isinstance(want, list):
+        if len(got) != len(want):
+            return f"{where}: {len(got)} items against {len(want)} recorded"
+        return next((d for i, (g, w) in enumerate(zip(got, want))
+                     if (d := first_difference(g, w, f"{where}[{i}]"))), None)
+    if isinstance(got, float) and isinstance(want, float) and not isinstance(want, bool):
+        same = (math.isnan(got) and math.isnan(want)) or math.isclose(got, want, rel_tol=FLOAT_RTOL,
+                                                                      abs_tol=FLOAT_RTOL)
+        return None if same else f"{where}: {got!r} against {want!r} recorded"
+    if type(got) is not type(want) or got != want:
+        return f"{where}: {got!r} against {want!r} recorded"
+    return None

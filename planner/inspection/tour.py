@@ -44,7 +44,9 @@ best path from its first round on:
    point gets viewers nearer the rest of the tour.
 7. **Anytime.** Rounds until ``max_iterations``, or, once the coverage is final, more than
    ``improve_rounds`` rounds in a row without a better path; every improvement goes into
-   ``extra["progress"]``.
+   ``extra["progress"]``. A path is better when it sees more points up to the target coverage,
+   or as many (counted so) at a lower cost: the route needs only the target's points, and past
+   the target a cheaper path beats one that sees more.
 
 By default every stage is bounded by counts (samples, IK solves, routing moves, RRT-Connect
 iterations, shortcut rounds), so the seed alone decides the result; ``max_time_s`` and the
@@ -164,7 +166,10 @@ class TourOptions:
     max_iterations
         Rounds at most (route, legs, shortcut, more candidates); the count that ends long runs.
     coverage
-        Target fraction of the points in ``(0, 1]``; ``None``: the problem's target.
+        Target fraction of the points in ``(0, 1]``; ``None``: the problem's target. Paths rank
+        by the points they see up to the target, then by cost: once a path reaches the target,
+        the run looks for cheaper paths that also reach it, not for more points
+        (:class:`~planner.motion.run.ProgressLog`).
     improve_rounds
         Stop after more than this many rounds in a row that did not improve the best path, once
         its coverage is final (the target, or all the run can still hope for).
@@ -433,7 +438,8 @@ def _jsonable(options: TourOptions) -> TourOptions:
 
 @dataclass
 class _Best:
-    """The best path so far: the most coverage, then the lowest cost (the problem's metric)."""
+    """The best path so far: the most coverage up to the target, then the lowest cost (the problem's
+    metric)."""
 
     path: np.ndarray | None = None
     seen: np.ndarray | None = None
@@ -530,7 +536,8 @@ class _TourRun:
         self.start = np.asarray(problem.start, dtype=float)
         self.pool = ViewpointPool(self.start, self.vis.seen(self.start))
         self.cache = _LegCache()
-        self.best, self.log = _Best(), ProgressLog(t0)
+        #: Coverage counts up to the target: past it, a cheaper path that still reaches it is better.
+        self.best, self.log = _Best(), ProgressLog(t0, target=self.needed_total / max(1, self.n_pts))
         self.route: list[int] = []  # the route (pool indices) of the best round so far
         self.rounds = self.connections = self.ik_solves = 0
         self.searches_left = 0
@@ -803,7 +810,7 @@ class _TourRun:
         raw_cost = self.problem.path_cost(path)
         self._offer(path, seen, raw_cost)
         # every better prefix was offered on the way: the round improved when the best path changed
-        self.last_gain = int(self.best.seen.sum()) > before_seen
+        self.last_gain = self._gained(before_seen)
         improved = self.last_gain or self.problem.path_cost(self.best.path) < before_cost
         if improved or not self.route:
             self.route = visited
@@ -825,8 +832,16 @@ class _TourRun:
     def _improved(self, before_seen: int, before_cost: float) -> bool:
         """The rounds' rule for an improvement of the best path since it saw ``before_seen``
         points at ``before_cost``: more coverage, or a cost lower by more than ``min_improvement``."""
-        return int(self.best.seen.sum()) > before_seen or (
+        return self._gained(before_seen) or (
             self.problem.path_cost(self.best.path) < (1.0 - self.options.min_improvement) * before_cost)
+
+    def _counted(self, n_seen: int) -> int:
+        """Points seen as the ranking counts them: up to the target (:class:`ProgressLog`)."""
+        return min(n_seen, self.needed_total)
+
+    def _gained(self, before_seen: int) -> bool:
+        """Whether the best path sees more counted points than ``before_seen``."""
+        return self._counted(int(self.best.seen.sum())) > self._counted(before_seen)
 
     def _diversify_due(self) -> bool:
         """Whether this round routes afresh (:attr:`TourOptions.diversify_noise`): the covering-tour
@@ -851,11 +866,11 @@ class _TourRun:
             seen = self.vis.seen(path).any(axis=0)
             self._offer(path, seen, raw_cost)
         close = problem.path_cost(path) <= o.challenger_ratio * before_cost
-        if o.swap_passes and close and int(seen.sum()) >= before_seen:
+        if o.swap_passes and close and self._counted(int(seen.sum())) >= self._counted(before_seen):
             self._swap_passes(path, raw_cost)
             if self.best.path is not start:
                 self.swapped = self.best.path  # the phase's own end: no second phase on it
-        self.last_gain = int(self.best.seen.sum()) > before_seen
+        self.last_gain = self._gained(before_seen)
         if self.best.path is start:
             return False
         self.route = visited

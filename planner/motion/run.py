@@ -107,25 +107,40 @@ class ProgressLog:
 
     ``t`` is seconds since ``started`` (``time.perf_counter()``), ``coverage`` the fraction of
     inspection points the best path sees (``None`` for motion problems) and ``cost`` its length
-    in the problem's cost metric. An entry is kept only if it is better than the last one: more
-    coverage, or the same coverage at a lower cost, so the log is monotone by construction.
+    in the problem's cost metric. An entry is kept only if it is better than the last one
+    (:meth:`ranks_above`): more coverage, counted up to ``target``, or the same at a lower cost,
+    so the log is monotone by construction in that order. Past the target only the cost counts:
+    a cheaper path that still reaches the target beats one that sees more (the coverage asked
+    for is a constraint, the cost the objective).
     """
 
-    def __init__(self, started: float) -> None:
+    def __init__(self, started: float, target: float | None = None) -> None:
         self.started = started
+        #: Coverage (fraction) past which more points no longer count; ``None``: no cap.
+        self.target = target
         self.entries: list[list[float | None]] = []
+
+    def ranked(self, coverage: float | None) -> float | None:
+        """The coverage that ranks paths: ``coverage`` capped at the target."""
+        return coverage if coverage is None or self.target is None else min(coverage, self.target)
+
+    def ranks_above(self, coverage: float | None, cost: float, best_cov: float | None, best_cost: float) -> bool:
+        """Whether a path with ``coverage`` and ``cost`` ranks above one with ``best_cov`` and
+        ``best_cost``: more (capped) coverage, or as much at a lower cost."""
+        cov, best = self.ranked(coverage), self.ranked(best_cov)
+        if cov is not None and best is not None:
+            if cov > best + COVERAGE_EPS:
+                return True
+            if cov < best - COVERAGE_EPS:
+                return False
+        return cost < best_cost
 
     def improves(self, coverage: float | None, cost: float) -> bool:
         """Whether a path with ``coverage`` and ``cost`` beats the last entry."""
         if not self.entries:
             return True
         _, best_cov, best_cost = self.entries[-1]
-        if coverage is not None and best_cov is not None:
-            if coverage > best_cov + COVERAGE_EPS:
-                return True
-            if coverage < best_cov - COVERAGE_EPS:
-                return False
-        return cost < best_cost
+        return self.ranks_above(coverage, cost, best_cov, best_cost)
 
     def record(self, coverage: float | None, cost: float, now: float | None = None) -> bool:
         """Log a new best path (if it improves); returns whether it did."""

@@ -134,7 +134,8 @@ def test_info_inspection_problem(capsys, problems_dir: Path, name: str) -> None:
     code, out, _ = run(capsys, "info", str(problems_dir / f"{name}.json"))
     assert code == 0
     n_seen = int(problem.visibility.seen(problem.start).sum())
-    assert f"inspect   {problem.n_points} points, target coverage 1; the start sees {n_seen}" in out
+    target = {"iris_like": "0.975 (390 points)"}.get(name, f"1 ({problem.n_points} points)")
+    assert f"inspect   {problem.n_points} points, target coverage {target}; the start sees {n_seen}" in out
     assert "goal      none" in out
     assert f"{problem.arm.n_joints} links" in out
 

@@ -71,3 +71,17 @@ def test_progress_log_keeps_only_improvements() -> None:
     assert log.to_list() == [[0.1, 0.2, 10.0], [0.4, 0.2, 9.0], [0.5, 0.5, 30.0]]
     motion = ProgressLog(started=0.0)
     assert motion.record(None, 5.0, now=1.0) and not motion.record(None, 6.0, now=2.0)
+
+
+def test_progress_log_counts_coverage_up_to_its_target() -> None:
+    from planner.motion.run import ProgressLog
+
+    log = ProgressLog(started=0.0, target=0.9)
+    assert log.record(0.5, 3.0, now=0.1)
+    assert log.record(0.95, 20.0, now=0.2)      # past the target: counted as 0.9
+    assert not log.record(0.99, 25.0, now=0.3)  # more points, but the target was reached: dearer loses
+    assert log.record(0.9, 15.0, now=0.4)       # fewer points, still the target: cheaper wins
+    assert not log.record(0.89, 1.0, now=0.5)   # below the target, however cheap
+    assert log.to_list() == [[0.1, 0.5, 3.0], [0.2, 0.95, 20.0], [0.4, 0.9, 15.0]]
+    assert [log.ranked(c) for c in (0.5, 0.95, None)] == [0.5, 0.9, None]
+    assert ProgressLog(started=0.0).ranked(0.95) == 0.95    # no target: every point counts

@@ -56,6 +56,27 @@ def test_progress_is_monotone_and_ends_at_the_returned_path(room):
     assert prog[0][1] == pytest.approx(check_path(room, room.start[None]).coverage)  # the start, at once
 
 
+def test_past_a_target_below_full_coverage_only_cost_counts(room):
+    """Coverage first up to the target, then cost alone: a cheaper path that still reaches the
+    target replaces one that sees more (seed 2 does so: 248.9 at 14 of 28 points, where counting
+    every point kept 307.9 at 16)."""
+    target, dropped = 0.5, False
+    for seed in (0, 1, 2):
+        res = plan_viewpoint_tour(room, TourOptions(coverage=target, **SMALL), np.random.default_rng(seed))
+        rep = check_path(room, res.path)
+        assert res.solved and rep.valid, res.reason
+        assert rep.coverage >= target
+        prog = res.extra["progress"]
+        reached = next(i for i, (_, c, _) in enumerate(prog) if c >= target)
+        for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog[:reached + 1]):
+            assert c1 > c0 or (c1 == c0 and k1 < k0)        # below the target: coverage first
+        for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog[reached:]):
+            assert c1 >= target and k1 < k0                 # past it: cheaper, whatever else it sees
+            dropped = dropped or c1 < c0
+        assert prog[-1][1] == pytest.approx(rep.coverage) and prog[-1][2] == pytest.approx(rep.cost)
+    assert dropped, "no run traded points past the target for cost"
+
+
 def test_same_seed_same_path(room):
     a = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(2))
     b = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(2))

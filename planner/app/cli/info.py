@@ -48,9 +48,12 @@ def run(args: argparse.Namespace) -> int:
         lines.append("goal      none")
     if problem.inspection is not None:
         seen = np.nonzero(problem.visibility.seen(problem.start))[0]
-        lines.append(f"inspect   {problem.n_points} points, target coverage {problem.inspection.coverage:g}; "
-                     f"the start sees {len(seen)}{' ' + short_list(seen.tolist()) if len(seen) else ''}")
+        from planner.inspection.coverage import points_needed
         from planner.inspection.viewable import INFO_SEED, estimate_viewable
+
+        fraction, needed = points_needed(problem, None)
+        lines.append(f"inspect   {problem.n_points} points, target coverage {fraction:g} ({needed} points); "
+                     f"the start sees {len(seen)}{' ' + short_list(seen.tolist()) if len(seen) else ''}")
 
         est = estimate_viewable(problem, rng=np.random.default_rng(INFO_SEED))
         certain = f" ({len(est.reasons)} for certain)" if est.reasons else ""
