@@ -13,6 +13,8 @@ Three parts, each one function; every path is re-checked with :func:`planner.cor
     defaults, so seeds from 10 on are the held-out measure (on iris_like their final cost median
     was 14.2 rad against 13.6-13.8 for seeds 0-9 before the view swaps, 13.2-13.5 with them; on
     the slower machine of 2026-12-22, 14.9 before the diversified rounds, 13.0 with them).
+    The runs aim at the scene's own target coverage (iris_like: 390 points, 99 % of the 393
+    viewable; 10.2-11.8 rad on 2026-12-25), or at ``--coverage C`` (1.0 there: 13.3 rad).
 ``room``
     ``problems/room_inspection.json`` (joints metric) with the default options over
     ``--room-seeds`` seeds: full-coverage count, median planning time and cost; with
@@ -27,7 +29,8 @@ Three parts, each one function; every path is re-checked with :func:`planner.cor
 Usage::
 
     python scripts/bench_tour.py [--parts iris room routers] [--scenes P.json ...] [--seeds 10]
-        [--first-seed 0] [--iris-time 10] [--room-seeds 50] [--baseline FILE] [--router-seeds 10]
+        [--first-seed 0] [--iris-time 10] [--coverage C] [--room-seeds 50] [--baseline FILE]
+        [--router-seeds 10]
 """
 
 from __future__ import annotations
@@ -96,14 +99,16 @@ def at(progress: list[list[float]], t: float) -> tuple[float, float]:
     return (before[-1][1], before[-1][2]) if before else (0.0, float("inf"))
 
 
-def iris_part(scenes: list[Path], seeds: range, cap: float) -> None:
-    """Anytime coverage and cost on every scene, one run per seed in ``seeds``."""
+def iris_part(scenes: list[Path], seeds: range, cap: float, coverage: float | None = None) -> None:
+    """Anytime coverage and cost on every scene, one run per seed in ``seeds``, aiming at the
+    target ``coverage`` (``None``: each scene's own)."""
     for path in scenes:
         problem = load_problem(path)
         view = viewable(problem, np.random.default_rng(12345))
         runs: list[dict[str, Any]] = []
         for seed in seeds:
-            res = plan_viewpoint_tour(problem, TourOptions(max_time_s=cap, **ANYTIME), np.random.default_rng(seed))
+            options = TourOptions(max_time_s=cap, coverage=coverage, **ANYTIME)
+            res = plan_viewpoint_tour(problem, options, np.random.default_rng(seed))
             rep = check_path(problem, res.path)
             view |= np.isin(np.arange(problem.n_points), rep.seen)
             runs.append({"seed": seed, "res": res, "rep": rep})
@@ -226,6 +231,8 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=0,
                         help="first seed of the iris part (seeds 0-9 tuned the tour's defaults; 10 on are held out)")
     parser.add_argument("--iris-time", type=float, default=10.0)
+    parser.add_argument("--coverage", type=float, default=None,
+                        help="target coverage of the iris part's runs (default: each scene's own)")
     parser.add_argument("--room-seeds", type=int, default=50)
     parser.add_argument("--baseline", type=Path, default=None)
     parser.add_argument("--router-seeds", type=int, default=10)
@@ -236,7 +243,7 @@ def main() -> None:
     if "room" in args.parts:
         room_part(args.room_seeds, args.baseline)
     if "iris" in args.parts:
-        iris_part(args.scenes, range(args.first_seed, args.first_seed + args.seeds), args.iris_time)
+        iris_part(args.scenes, range(args.first_seed, args.first_seed + args.seeds), args.iris_time, args.coverage)
 
 
 if __name__ == "__main__":

@@ -161,7 +161,7 @@ class TourOptions:
     ----------
     max_time_s
         Wall-clock cap (seconds) of the whole run: a safety net far above what the rounds take
-        (about 10 s for iris_like's 10 rounds, under 1 s for the room), so that the rounds decide
+        (6-10 s for iris_like's rounds, under 1.5 s for the room), so that the rounds decide
         and a seed gives the same path on a busy machine; ``--time-limit`` is the way to bound a run.
     max_iterations
         Rounds at most (route, legs, shortcut, more candidates); the count that ends long runs.
