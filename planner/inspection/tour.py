@@ -244,7 +244,10 @@ class TourOptions:
     smooth_rounds, roadmap_smooth_rounds
         Shortcut rounds per round's path, at most, with direct legs and with the roadmap (its
         legs are roadmap paths with more to take out; on the iris-like scene 60 rounds gave a
-        final cost about 7 % lower than 20 at 10 s).
+        final cost about 7 % lower than 20 at 10 s). With direct or PRM legs the post-processing
+        shortens the final path again, so 10 rounds (with :attr:`swap_shortcut_rounds` 10 and
+        :attr:`swap_patience` 1) took room_inspection's command from 2.88 to 2.61 s (median wall,
+        20 seeds, interleaved) at a final joints cost of 325.0 against 323.1.
     smooth_pull_share
         Share of the shortcut candidates that are pull edits (:attr:`ShortcutOptions.pull_share`:
         a waypoint moves toward the straight motion between its neighbours).
@@ -266,7 +269,9 @@ class TourOptions:
     swap_passes, swap_patience
         Passes of one phase at most, and passes in a row without a swap that end it (on
         iris_like a phase ran 7-21 passes, so 50 is a cap, not the rule; short phases leave
-        time for more diversified rounds: see :attr:`diversify_noise`).
+        time for more diversified rounds: see :attr:`diversify_noise`). With patience 1 and
+        :attr:`swap_shortcut_rounds` 10 (2 and 20 before) iris_like's final cost median was
+        11.62 rad against 11.97 (seeds 10-19, 10 s, paired runs): within the noise.
     swap_shortcut_rounds
         Shortcut rounds after every pass of a phase that swapped (its new legs and vias detour).
     diversify_noise
@@ -331,14 +336,14 @@ class TourOptions:
     connect_iterations: int = 300
     leg_shortcut_rounds: int = 4
     smooth: bool = True
-    smooth_rounds: int = 20
+    smooth_rounds: int = 10
     roadmap_smooth_rounds: int = 30
     smooth_pull_share: float = 0.5
     smooth_time_s: float = 5.0
     swap_share: float = 0.4
     swap_passes: int = 50
-    swap_patience: int = 2
-    swap_shortcut_rounds: int = 20
+    swap_patience: int = 1
+    swap_shortcut_rounds: int = 10
     diversify_noise: float = 0.5
     challenger_ratio: float = 1.3
     rare_viewers: int = 30
