@@ -246,8 +246,8 @@ class TourOptions:
         legs are roadmap paths with more to take out; on the iris-like scene 60 rounds gave a
         final cost about 7 % lower than 20 at 10 s). With direct or PRM legs the post-processing
         shortens the final path again, so 10 rounds (with :attr:`swap_shortcut_rounds` 10 and
-        :attr:`swap_patience` 1) took room_inspection's command from 2.88 to 2.61 s (median wall,
-        20 seeds, interleaved) at a final joints cost of 325.0 against 323.1.
+        :attr:`swap_patience` 1) took room_inspection's command from 2.77 to 2.49 s (median wall,
+        50 seeds, interleaved with 20, 20, 2) at a final joints cost of 316.3 against 318.9.
     smooth_pull_share
         Share of the shortcut candidates that are pull edits (:attr:`ShortcutOptions.pull_share`:
         a waypoint moves toward the straight motion between its neighbours).
