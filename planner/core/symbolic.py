@@ -358,12 +358,6 @@ def _centroid(points: Any) -> Any:
     return ca.transpose(ca.sum1(points)) / points.shape[0]
 
 
-def _extreme(values: Any, largest: bool) -> Any:
-    if isinstance(values, np.ndarray):
-        return float(values.max() if largest else values.min())
-    return ca.mmax(values) if largest else ca.mmin(values)
-
-
 def separating_line(
     a_points: Sequence[Point2] | np.ndarray,
     b_points: Sequence[Point2] | np.ndarray,
@@ -424,24 +418,52 @@ def _separation_rows(A: Any, B: Any, phi: Expr, offset: Expr, margins: Any, marg
 def _widest_gap_line(A: Any, B: Any, margins: Any, margin_b: Expr,
                      b_axes: np.ndarray | None) -> tuple[Expr, Expr]:
     """The initial guess of :func:`separating_line`: among the candidate axes (the direction
-    between the centroids, then the edge normals of A, then ``b_axes`` or those of B) the one
+    between the centroids, then the edge normals of A, then ``b_axes`` or those of B) the first
     with the widest gap between the margin-shifted projections; returns its angle (radians) and
-    the offset centred in the gap (the points' unit)."""
+    the offset centred in the gap (the points' unit).
+
+    All candidates are projected at once (one row per quantity, one column per axis), so a build
+    makes a few CasADi calls per line rather than a few per axis; the values are the same."""
     d = _centroid(A) - _centroid(B)
     candidates = [d / ca.sqrt(ca.sumsqr(d) + AXIS_EPS), *_axis_candidates(A)]
     candidates += list(b_axes) if b_axes is not None else _axis_candidates(B)
-    best = None
-    for c in candidates:
-        lo = _extreme(_project(B, c), largest=True) + margin_b
-        hi = _extreme(_project(A, c) - margins, largest=False)
-        current = (hi - lo, c[0], c[1], lo + hi)
-        if best is None:
-            best = current
-            continue
-        better = current[0] > best[0]
-        best = tuple(ca.if_else(better, new, old) for new, old in zip(current, best))
-    _, cx, cy, twice_mid = best
+    axes = ca.horzcat(*candidates)
+    lo = _b_extremes(B, candidates) + margin_b
+    hi = _row_extreme(_project(A, axes) - ca.repmat(margins, 1, len(candidates)), largest=False)
+    _, cx, cy, twice_mid = _first_widest([hi - lo, axes[0, :], axes[1, :], lo + hi])
     return ca.atan2(cy, cx), 0.5 * twice_mid
+
+
+def _b_extremes(B: Any, candidates: list[Any]) -> Any:
+    """Row of ``max(B @ c)`` per candidate axis ``c``: plain numbers where both are constant."""
+    if not isinstance(B, np.ndarray):
+        return _row_extreme(_project(B, ca.horzcat(*candidates)), largest=True)
+    constant = [isinstance(c, np.ndarray) for c in candidates]
+    symbolic = [c for c, k in zip(candidates, constant) if not k]
+    sym_iter = iter([] if not symbolic else ca.horzsplit(
+        _row_extreme(_project(B, ca.horzcat(*symbolic)), largest=True)))
+    return ca.horzcat(*[float((B @ c).max()) if k else next(sym_iter) for c, k in zip(candidates, constant)])
+
+
+def _row_extreme(values: Any, largest: bool) -> Any:
+    """Per column of a ``(m, c)`` matrix its largest (or smallest) entry, a ``(1, c)`` row."""
+    pick = ca.fmax if largest else ca.fmin
+    out = values[0, :]
+    for i in range(1, values.shape[0]):
+        out = pick(out, values[i, :])
+    return out
+
+
+def _first_widest(rows: list[Any]) -> list[Any]:
+    """The column of ``rows`` (rows of equal length: the gap first) whose gap is the largest, the
+    first such on ties: a pairwise knockout, the left one kept unless the right one is wider."""
+    while rows[0].shape[1] > 1:
+        n = rows[0].shape[1]
+        pairs = 2 * (n // 2)
+        wider = rows[0][:, 1:pairs:2] > rows[0][:, 0:pairs:2]
+        kept = [ca.if_else(wider, r[:, 1:pairs:2], r[:, 0:pairs:2]) for r in rows]
+        rows = [ca.horzcat(k, r[:, n - 1]) for k, r in zip(kept, rows)] if n % 2 else kept
+    return rows
 
 
 # ---------------------------------------------------------------------- problem assembly

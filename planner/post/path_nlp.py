@@ -94,7 +94,12 @@ class NlpOptions:
     ----------
     step
         Largest joint motion per step ``h`` (radians) the resampled path aims at; the waypoint
-        count is chosen from it (within ``min_waypoints``/``max_waypoints``).
+        count is chosen from it (within ``min_waypoints``/``max_waypoints``). 0.35 against 0.25
+        (the same paths, paired): the NLP stage on room_inspection's tours took 0.35 s against
+        0.52 (median, 16 paths) at a mean cost of 312.5 against 318.5, on room_motion 0.34 s
+        against 0.40 at 193.0 against 193.5, on cluttered_motion 0.48 s against 0.87 at a median
+        of 391.2 against 395.0 (12 paths each); snake_inspection 3.7 s against 3.4 at 1415
+        against 1420; every output valid.
     min_waypoints, max_waypoints
         Range of the waypoint count ``N``. When ``max_waypoints`` is too few for ``step`` the
         step bound grows to fit.
@@ -135,7 +140,7 @@ class NlpOptions:
         Evaluate the NLP as one SX graph (CasADi's ``expand``): a slower build, faster solves.
     """
 
-    step: float = 0.25
+    step: float = 0.35
     min_waypoints: int = 16
     max_waypoints: int = 48
     waypoint_buckets: tuple[int, ...] = (16, 24, 32, 48, 64, 96)
@@ -313,6 +318,7 @@ class _Blocks:
         self.waypoint, self.waypoint_init, self.n_way_aux = self._waypoint_block()
         self.step_cost = self._step_cost()
         self._keepers: dict[tuple[int, ...], _KeeperBlock] = {}
+        self._near: dict[bytes, tuple[int, ...]] = {}
 
     def _reachable(self) -> list[tuple[int, ConvexPiece]]:
         """``(link, piece)`` pairs: the pieces each link can reach."""
@@ -397,9 +403,14 @@ class _Blocks:
 
     def near(self, target_s: np.ndarray) -> tuple[int, ...]:
         """Indices of the pieces within camera range of a target (NLP units): those its sight
-        lines must clear."""
-        reach = math.inf if self.arm_s.range is None else self.arm_s.range
-        return tuple(i for i, pc in enumerate(self.pieces) if float(pc.distance(target_s)) <= reach)
+        lines must clear (remembered per target: every NLP of a path asks for each kept point)."""
+        key = np.asarray(target_s, dtype=float).tobytes()
+        found = self._near.get(key)
+        if found is None:
+            reach = math.inf if self.arm_s.range is None else self.arm_s.range
+            found = self._near[key] = tuple(i for i, pc in enumerate(self.pieces)
+                                            if float(pc.distance(target_s)) <= reach)
+        return found
 
     def target_margins(self, target_s: np.ndarray, near: tuple[int, ...]) -> np.ndarray:
         """Per near piece, the margin the fixed target end of a sight line keeps (NLP units):

@@ -131,14 +131,18 @@ def test_no_rare_samples_without_budget(iris):
 def test_diversified_rounds_run_once_the_coverage_is_final(iris, iris_run):
     """With the window the whole run, the rounds after the coverage is final are diversified;
     the path is valid (independent checker), reaches the target, starts at the start; the
-    progress log is monotone and ends at the returned path."""
+    progress log is monotone in the ranking (coverage counted up to the target, then cost) and
+    ends at the returned path."""
     assert iris_run.extra["diversified_rounds"] >= 1
     rep = check_path(iris, iris_run.path)
     assert rep.valid, rep.problems
     assert rep.coverage >= 0.95
     np.testing.assert_array_equal(iris_run.path[0], iris.start)
     prog = iris_run.extra["progress"]
+    target = iris_run.extra["target_coverage"]
+    assert target == IRIS["coverage"]
     for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog):
+        c0, c1 = min(c0, target), min(c1, target)  # past the target a cheaper path wins
         assert c1 > c0 or (c1 == c0 and k1 < k0)
     assert prog[-1][1] == pytest.approx(rep.coverage)
     assert prog[-1][2] == pytest.approx(rep.cost)

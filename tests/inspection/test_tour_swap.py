@@ -152,7 +152,7 @@ def test_bad_swap_options(kwargs):
 def test_swap_option_defaults_and_edges():
     """The documented defaults; the edges of every range are accepted."""
     o = TourOptions()
-    assert (o.swap_share, o.swap_passes, o.swap_patience, o.swap_shortcut_rounds) == (0.4, 50, 2, 20)
+    assert (o.swap_share, o.swap_passes, o.swap_patience, o.swap_shortcut_rounds) == (0.4, 50, 1, 10)
     assert o.swap == SwapOptions()
     for kwargs in ({"swap_share": 0.0}, {"swap_share": 1.0}, {"swap_passes": 0}, {"swap_patience": 1},
                    {"swap_shortcut_rounds": 0}, {"swap": SwapOptions(max_window=1)}):
