@@ -67,6 +67,7 @@ def test_sigint_writes_the_best_path_so_far_and_exits_130(tmp_path, problems_dir
         assert deadline.expired()
 
     _spy_on_smooth(monkeypatch, before=interrupt)
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN in a background job
     assert _smooth(problems_dir, src, out, "--method", "all") == SIGNAL_EXIT_BASE + signal.SIGINT
     data = json.loads(out.read_text())
     assert data["status"] == "interrupted"
@@ -74,7 +75,7 @@ def test_sigint_writes_the_best_path_so_far_and_exits_130(tmp_path, problems_dir
     assert rep.valid and rep.goal_reached
     assert rep.cost == pytest.approx(data["cost"]) and rep.cost <= data["raw_cost"] + 1e-9
     assert "stopping" in capfd.readouterr().err
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is restored
+    assert signal.getsignal(signal.SIGINT) is before  # the handler is restored
 
 
 def test_a_bad_time_limit_is_refused(tmp_path, problems_dir, raw_path, capsys):
