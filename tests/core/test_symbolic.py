@@ -163,6 +163,41 @@ def test_separating_line_initial_guess_separates_disjoint_sets_and_certifies_dis
     assert certified >= 0.95 * separated  # SAT axes need not give the full Euclidean gap
 
 
+def _widest_axis_by_hand(a: np.ndarray, poly: np.ndarray, axes: np.ndarray, margin_a: float,
+                         margin_b: float) -> tuple[float, float]:
+    """The initial guess worked out directly: every candidate axis (centroid direction, the
+    segment's two normals, the polygon's axes) scored by its gap, the first widest kept."""
+    d = a.mean(axis=0) - poly.mean(axis=0)
+    e = a[1] - a[0]
+    normal = np.array([e[1], -e[0]]) / math.sqrt(e @ e + 1e-12)  # as the symbolic axes
+    candidates = [d / math.sqrt(d @ d + 1e-12), normal, -normal, *axes]
+    scored = []
+    for c in candidates:
+        lo, hi = (poly @ c).max() + margin_b, (a @ c - margin_a).min()
+        scored.append((hi - lo, math.atan2(c[1], c[0]), 0.5 * (lo + hi)))
+    best = max(range(len(scored)), key=lambda k: (scored[k][0], -k))  # the first of the widest
+    return scored[best][1], scored[best][2]
+
+
+def test_separating_line_initial_guess_is_the_first_widest_axis() -> None:
+    """Against a constant polygon with its edge normals as axes (the NLPs' case), the guess is
+    the candidate axis with the widest gap, its offset centred in the gap."""
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    normals = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    seg, aux = ca.SX.sym("seg", 4), ca.SX.sym("aux", 2)
+    _, phi0, off0 = separating_line([(seg[0], seg[1]), (seg[2], seg[3])], square, aux[0], aux[1], 0.5, 0.25,
+                                    b_axes=normals)
+    fn = ca.Function("guess", [seg], [phi0, off0])
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        a = rng.uniform(-3.0, 5.0, (2, 2))
+        if np.linalg.norm(a[1] - a[0]) < 1e-3:
+            continue
+        phi, off = (float(v) for v in fn(a.ravel()))
+        want_phi, want_off = _widest_axis_by_hand(a, square, normals, 0.5, 0.25)
+        assert phi == pytest.approx(want_phi, abs=1e-9) and off == pytest.approx(want_off, abs=1e-9)
+
+
 def test_nlp_builder_stacks_bounds_and_initial_guesses() -> None:
     b = NLPBuilder()
     q = b.primary("q", 2, [-1.0, -2.0], [1.0, 2.0])
