@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from progress_checks import assert_ranked_progress
 
 from planner.core.budget import Deadline
 from planner.core.metrics import Metric
@@ -46,10 +47,7 @@ def test_progress_is_monotone_and_ends_at_the_returned_path(room):
     res = plan_viewpoint_tour(room, TourOptions(**SMALL), np.random.default_rng(1))
     prog = res.extra["progress"]
     assert len(prog) >= 2
-    times = [e[0] for e in prog]
-    assert times == sorted(times)
-    for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog):
-        assert c1 > c0 or (c1 == c0 and k1 < k0)
+    assert_ranked_progress(prog)
     rep = check_path(room, res.path)
     assert prog[-1][1] == pytest.approx(rep.coverage)
     assert prog[-1][2] == pytest.approx(rep.cost)
@@ -68,8 +66,7 @@ def test_past_a_target_below_full_coverage_only_cost_counts(room):
         assert rep.coverage >= target
         prog = res.extra["progress"]
         reached = next(i for i, (_, c, _) in enumerate(prog) if c >= target)
-        for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog[:reached + 1]):
-            assert c1 > c0 or (c1 == c0 and k1 < k0)        # below the target: coverage first
+        assert_ranked_progress(prog[:reached + 1])          # below the target: coverage first
         for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog[reached:]):
             assert c1 >= target and k1 < k0                 # past it: cheaper, whatever else it sees
             dropped = dropped or c1 < c0

@@ -3,13 +3,13 @@ jittered construction, the viewers they add, and whole runs re-checked with the 
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from progress_checks import assert_ranked_progress
 
 from planner.core.budget import Deadline
 from planner.core.pathcheck import check_path
@@ -139,11 +139,8 @@ def test_diversified_rounds_run_once_the_coverage_is_final(iris, iris_run):
     assert rep.coverage >= 0.95
     np.testing.assert_array_equal(iris_run.path[0], iris.start)
     prog = iris_run.extra["progress"]
-    target = iris_run.extra["target_coverage"]
-    assert target == IRIS["coverage"]
-    for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog):
-        c0, c1 = min(c0, target), min(c1, target)  # past the target a cheaper path wins
-        assert c1 > c0 or (c1 == c0 and k1 < k0)
+    assert iris_run.extra["target_coverage"] == IRIS["coverage"]
+    assert_ranked_progress(prog, IRIS["coverage"])  # past the target a cheaper path wins
     assert prog[-1][1] == pytest.approx(rep.coverage)
     assert prog[-1][2] == pytest.approx(rep.cost)
     assert "budget_hit" not in iris_run.extra  # the counts bound the run, not the clock

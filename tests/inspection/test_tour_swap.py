@@ -3,12 +3,12 @@ view swaps at its end; its path is re-checked independently against the same run
 
 from __future__ import annotations
 
-import itertools
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from progress_checks import assert_ranked_progress
 
 from planner.core.pathcheck import check_path
 from planner.files.problem_file import load_problem
@@ -59,9 +59,7 @@ def assert_progress_ends_at(problem, res):
     """The progress log is monotone (coverage up, or cost down at equal coverage) and its last
     entry is the returned path, by the independent checker."""
     prog = res.extra["progress"]
-    assert [e[0] for e in prog] == sorted(e[0] for e in prog)
-    for (_, c0, k0), (_, c1, k1) in itertools.pairwise(prog):
-        assert c1 > c0 or (c1 == c0 and k1 < k0)
+    assert_ranked_progress(prog)
     rep = check_path(problem, res.path)
     assert prog[-1][1] == pytest.approx(rep.coverage)
     assert prog[-1][2] == pytest.approx(rep.cost)
