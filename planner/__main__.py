@@ -1,7 +1,5 @@
 """``python -m planner`` runs the command line."""
 
-import sys
+from planner.app.cli import console
 
-from planner.app.cli import main
-
-sys.exit(main())
+console()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import subprocess
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.app.cli import main
+from planner.app.cli import console, main
 from planner.core.pathcheck import check_path
 from planner.files.atomic import write_json_atomic
 from planner.files.problem_file import load_problem
@@ -166,3 +167,19 @@ def test_console_entry_point_reports_bad_input_without_traceback(tmp_path: Path)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
     assert f"{bad}: start: expected 4 joint angles" in proc.stderr
+
+
+def test_console_exits_with_the_commands_status_and_freezes_what_is_alive(capsys, monkeypatch,
+                                                                        problems_dir: Path) -> None:
+    """The console script's wrapper: ``main``'s status becomes the exit status, and the objects
+    alive at the end are out of the collector's reach (the shutdown frees none of them one by one)."""
+    monkeypatch.setattr(sys, "argv", ["planner", "info", str(problems_dir / "room_inspection.json")])
+    gc.unfreeze()
+    try:
+        with pytest.raises(SystemExit) as info:
+            console()
+        assert info.value.code == 0
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+    assert "28 points" in capsys.readouterr().out

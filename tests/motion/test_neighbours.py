@@ -51,3 +51,31 @@ def test_cspace_neighbour_index_is_exact_and_skips_the_point_itself(limits):
     np.testing.assert_allclose(d, np.sort(full, axis=1)[:, :K], atol=1e-12)
     assert not (idx == rows[:, None]).any()
     np.testing.assert_allclose(np.take_along_axis(full, idx, axis=1), d, atol=1e-12)
+
+
+@pytest.mark.parametrize("limits", [None, ((0.0, np.pi), None, None, (-1.0, 2.0))])
+def test_cspace_index_is_exact_for_queries_far_from_every_point(limits):
+    """Data in a small cluster, queries across the torus from it (nearest neighbours reached
+    across the wrap of two free joints at once): the brute-force answer still."""
+    arm = Arm(links=(1.0, 1.0, 1.0, 1.0), base=(0.0, 0.0), joint_limits=limits)
+    rng = np.random.default_rng(3)
+    data = np.array([0.5, 0.2, -0.3, 0.1]) + rng.normal(0.0, 0.4, (300, 4))
+    data[:, 1:3] = (data[:, 1:3] + np.pi) % (2 * np.pi) - np.pi
+    queries = np.array([0.5, 0.2 + np.pi, -0.3 + np.pi, 0.1]) + rng.normal(0.0, 0.3, (40, 4))
+    queries[:, 1:3] = (queries[:, 1:3] + np.pi) % (2 * np.pi) - np.pi
+    if limits is not None:
+        data, queries = (np.clip(x, arm.lower, arm.upper) for x in (data, queries))
+    d, idx = CspaceIndex(arm, data).query(queries, K)
+    full = distance(arm, queries[:, None, :], data[None, :, :], Metric.CSPACE)
+    np.testing.assert_allclose(d, np.sort(full, axis=1)[:, :K], atol=1e-12)
+    np.testing.assert_allclose(np.take_along_axis(full, idx, axis=1), d, atol=1e-12)
+
+
+def test_cspace_index_pads_short_answers():
+    """Fewer points than ``k``: every point, then ``inf`` and ``N``."""
+    arm = Arm(links=(1.0, 1.0, 1.0, 1.0), base=(0.0, 0.0))
+    few = JointSpace(arm).sampler(np.random.default_rng(4)).uniform(3)
+    d, idx = CspaceIndex(arm, few).query(few[:1], 5)
+    assert idx[0, 0] == 0 and d[0, 0] < 1e-12
+    assert set(idx[0, :3]) == {0, 1, 2} and np.all(np.isfinite(d[0, :3]))
+    assert np.all(idx[0, 3:] == 3) and np.all(np.isinf(d[0, 3:]))
